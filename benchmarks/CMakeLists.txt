@@ -5,3 +5,6 @@ target_link_libraries(bench_lbm_kernel PRIVATE lbm_core lbm_warnings)
 # Run time versus error and stability map (serial); see docs/performance.md.
 add_executable(bench_accuracy ${CMAKE_CURRENT_SOURCE_DIR}/bench_accuracy.cpp)
 target_link_libraries(bench_accuracy PRIVATE lbm_core lbm_warnings)
+# Coupling core on the flume-like scene of issue 3 (serial); see docs/coupling.md.
+add_executable(bench_coupling_core ${CMAKE_CURRENT_SOURCE_DIR}/bench_coupling_core.cpp)
+target_link_libraries(bench_coupling_core PRIVATE lbm_core lbm_warnings)

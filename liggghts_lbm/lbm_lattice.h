@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "lbm_d3q19.h"
+#include "lbm_memory.h"
 
 namespace lbm {
 
@@ -96,9 +97,9 @@ class Lattice {
   int offset_[3] = {0, 0, 0};
   std::size_t cell_count_ = 0;
   std::ptrdiff_t neighbour_offset_[kQ] = {};
-  std::vector<double> src_;            // post-collision populations, previous step
-  std::vector<double> dst_;            // populations being written this step
-  std::vector<std::uint8_t> node_type_;  // NodeType per cell
+  std::vector<double, HugePageAllocator<double>> src_;  // post-collision populations, previous step
+  std::vector<double, HugePageAllocator<double>> dst_;  // populations being written this step
+  std::vector<std::uint8_t, HugePageAllocator<std::uint8_t>> node_type_;  // NodeType per cell
 };
 
 // Output helper (not for the hot loop): rho and u (as moments()) of every owned
