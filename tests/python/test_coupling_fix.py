@@ -44,11 +44,11 @@ def sphere_body(diameter=2 * R, density=RHO_P):
             f"set atom 1 diameter {diameter} density {density}")
 
 
-def multisphere_body(spheres: str, n: int, density=RHO_P):
-    """One fix multisphere body inserted (at DEM step 1) with its centre of mass
-    within 1e-8 m of CENTRE; spheres = 'x y z r ...' in the body frame."""
+def multisphere_body(spheres: str, n: int, density=RHO_P, half_width=1e-8):
+    """One fix multisphere body inserted (at DEM step 1) with its insertion
+    point within half_width [m] of CENTRE; spheres = 'x y z r ...' in the body frame."""
     c = CENTRE
-    e = 1e-8
+    e = half_width
     return (f"fix pts all particletemplate/multisphere 15485863 atom_type 1 density constant {density} "
             f"nspheres {n} ntry 1000000 spheres {spheres} type 1\n"
             "fix pdd all particledistribution/discrete 15485867 1 pts 1.0\n"
@@ -167,29 +167,74 @@ def test_multisphere_union_equal_to_sphere_settles_like_the_sphere(liggghts_lbm,
     assert abs(tm[-1, COL["tx"]]) < 1e-3 * tm[-1, COL["fz"]] * R
 
 
+# An asymmetric three-sphere body (force and torque in all components).
+ASYMMETRIC_BODY = "0 0 0 0.002  0.0018 0.0006 0 0.0014  -0.0012 -0.0008 0.0008 0.0012"
+
+
+def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run: int, thermo: int) -> Path:
+    """Continue a written restart (body already inserted) with fluid + coupling."""
+    text = "\n".join([
+        "units si", "atom_style sphere", "atom_modify map array sort 0 0", "boundary f f f", "newton off",
+        "communicate single vel yes cutoff 0.004", f"processors {processors}", f"read_restart {restart}",
+        "neighbor 0.001 bin", "neigh_modify delay 0",
+        "fix m1 all property/global youngsModulus peratomtype 5.e6",
+        "fix m2 all property/global poissonsRatio peratomtype 0.3",
+        "fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5",
+        "fix m4 all property/global coefficientFriction peratomtypepair 1 0.5",
+        "pair_style gran model hertz tangential history", "pair_coeff * *", "timestep 2.5e-5",
+        f"fix grav all gravity {G} vector 0 0 -1", f"fix fl all lbm/fluid {FLUID}",
+        "fix cpl all lbm/couple fluid fl shrink 0 buoyancy yes",
+        "fix ms all multisphere allow_group_and_set yes", "variable t equal time",
+        "variable vz equal vz[1]", "variable zz equal z[1]",
+        "thermo_style custom step v_t v_zz v_vz " + " ".join(f"f_cpl[{k}]" for k in list(range(1, 13)) + [14, 15, 16, 17]),
+        "thermo_modify format float %.12g norm no lost ignore", f"thermo {thermo}", f"run {run}", ""])
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
 @pytest.mark.parametrize("multisphere", [False, True], ids=["sphere", "multisphere"])
 def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path, multisphere):
     # the body sits on the centre of the box: it straddles the x split (2 ranks)
     # and the x and y splits (4 ranks).
+    restart = None
+    if multisphere:
+        # LIGGGHTS inserts a multisphere body at a position (< 1e-8 m apart) that
+        # depends on the rank count (per-rank random candidates), so the body is
+        # inserted once on 1 rank and every rank count continues that restart.
+        d = tmp_path / "insert"
+        d.mkdir()
+        run(liggghts_lbm, write_deck(d, "insert.in", multisphere=True,
+                                     body=multisphere_body(ASYMMETRIC_BODY, 3, half_width=2e-4), run=0,
+                                     thermo=1, post="write_restart body.restart\n"))
+        restart = d / "body.restart"
     res = {}
     for np_, procs in [(1, "1 1 1"), (2, "2 1 1"), (4, "2 2 1")]:
         d = tmp_path / f"np{np_}"
         d.mkdir()
-        res[np_] = run_thermo(liggghts_lbm, write_deck(d, "deck.in", multisphere=multisphere, run=1000,
-                                                       thermo=250, processors=procs), np_)
+        deck = (restart_deck(d, "deck.in", restart, procs, run=1000, thermo=250) if multisphere else
+                write_deck(d, "deck.in", run=1000, thermo=250, processors=procs))
+        res[np_] = run_thermo(liggghts_lbm, deck, np_)
     # Refill acts on owned nodes only and a second halo exchange copies the
-    # refilled values into the ghost layers, so the plain sphere agrees with
-    # 1 rank to round-off (measured at 1000 steps: z 3e-16, vz 2e-13, fz 2e-12
-    # relative, the force from reductions in another order; the thermo prints
-    # 12 digits). Multisphere: the inserted body position differs by < 1e-8 m
-    # between rank counts (random insertion).
-    tol = 1e-10 if not multisphere else 1e-4
+    # refilled values into the ghost layers, so 2 and 4 ranks agree with 1 rank
+    # to round-off (measured at 1000 steps, plain sphere: z 3e-16, vz 2e-13,
+    # fz 2e-12 relative; multisphere body from the common restart: z, vz equal
+    # to the 12 printed digits, fz 1e-12; the force differs by the order of the
+    # reductions over ranks; the thermo prints 12 digits).
+    tol = 1e-10
+    keys = ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz") if multisphere else ("z", "vz", "fz")
     for np_ in (2, 4):
-        for key in ("z", "vz", "fz"):
+        for key in keys:
             a, b = res[1][:, COL[key]], res[np_][:, COL[key]]
-            np.testing.assert_allclose(b, a, rtol=tol, atol=tol * np.max(np.abs(a)), err_msg=f"{key} np={np_}")
+            # force and torque components: relative to the largest force resp. torque
+            scale = {"f": max(np.max(np.abs(res[1][:, COL[k]])) for k in ("fx", "fy", "fz")),
+                     "t": max(np.max(np.abs(res[1][:, COL[k]])) for k in ("tx", "ty", "tz"))}.get(
+                         key[0], np.max(np.abs(a)))
+            np.testing.assert_allclose(b, a, rtol=tol, atol=tol * scale, err_msg=f"{key} np={np_}")
         # each link counted once
         np.testing.assert_array_equal(res[np_][:, COL["links"]], res[1][:, COL["links"]])
+    if multisphere:  # the asymmetric body does feel a torque
+        assert np.max(np.abs(res[1][1:, COL["tx"]])) + np.max(np.abs(res[1][1:, COL["ty"]])) > 0
 
 
 def test_shrink_only_changes_the_fluid_view(liggghts_lbm, tmp_path):
