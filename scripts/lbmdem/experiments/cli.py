@@ -1,6 +1,6 @@
 """``lbmdem experiments ...``: one sub-command per experiment, at the quick or paper scale.
 
-  experiments repose      --scale quick|medium|paper [--library DIR] [--out DIR] [--run] [--np N]
+  experiments repose      --scale quick|medium|paper [--spheres] [--library DIR] [--out DIR] [--run] [--np N]
   experiments settling    --scale ... [--study resolution|sk|both] [--grains N] [--run]
   experiments calibrate-sk --target 0.286 [--target-err E] RESULTS.json | --runs DIR...
   experiments flume       --scale ... [--slope S | --sweep] [--sk SK] [--spheres] [--run]
@@ -10,7 +10,8 @@
   experiments pipeline    SCANS_DIR [--scale quick] [--run]
   experiments cost        [--mlups X] [--us-per-sphere-step Y | --log LOG]
 
-Decks go to inputs/<experiment>/<scale>/ unless --out is given.  With --run,
+Decks go to inputs/<experiment>/<scale>/ unless --out is given (glass spheres:
+inputs/repose/<scale>_spheres/, inputs/flume_spheres/<scale>/).  With --run,
 the decks are run (progress bar and ETA from LIGGGHTS' thermo output) and
 analysed; without it they are only written.
 """
@@ -66,28 +67,79 @@ def _run(deck: Any, args: argparse.Namespace, kind: str) -> int:
     return res.returncode
 
 
+def _sphere_pile(args: argparse.Namespace, p: dict[str, Any]) -> tuple[int, float | None, str]:
+    """Number of glass spheres (same solid volume as the scale's grain pile, or --grains), table roughness, note."""
+    from lbmdem.experiments.decks import grain_pile, spheres_for_volume, table_roughness
+
+    if args.grains:
+        return args.grains, None, f"{args.grains} spheres (--grains)"
+    n_g = p["n_grains"]
+    lib = _library(args, max(p["n_templates"], -(-n_g // p["max_uses"])))
+    g = grain_pile(lib, n_g, _max_uses(lib, n_g, p["max_uses"]), args.seed)
+    n = spheres_for_volume(g["solid_volume"], p["sphere_diameter"])
+    note = (f"{n} spheres of {p['sphere_diameter'] * 1e3:g} mm = the solid volume of the {n_g}-grain pile "
+            f"({g['solid_volume'] * 1e6:.3f} cm^3)")
+    return n, table_roughness(g["d_mean"]), note
+
+
+def _check_kind(folder: Path, spheres: bool) -> str | None:
+    """A folder holding a deck of the other kind (grains vs spheres) is not written over."""
+    meta = folder / "deck.json"
+    if not meta.exists():
+        return None
+    try:
+        had = bool(json.loads(meta.read_text()).get("meta", {}).get("spheres", False))
+    except (OSError, ValueError):
+        return None
+    if had != spheres:
+        kinds = ("grain", "glass-sphere")
+        return (f"{folder} holds a {kinds[had]} repose deck; not writing a {kinds[spheres]} deck over it "
+                f"(choose another --out)")
+    return None
+
+
 def cmd_repose(args: argparse.Namespace) -> int:
-    from lbmdem.experiments.decks import repose_deck
+    from lbmdem.experiments.decks import Contact, repose_deck
     from lbmdem.experiments.pipelines import analyse_repose
     from lbmdem.experiments.scales import params
 
     p = params(args.scale, "repose")
-    n = args.grains or p["n_grains"]
-    lib = _library(args, max(p["n_templates"], -(-n // p["max_uses"])))
-    from lbmdem.experiments.decks import Contact
-
+    spheres = bool(getattr(args, "spheres", False))
+    default = REPO / "inputs" / "repose" / (f"{args.scale}_spheres" if spheres else args.scale)
+    out = Path(args.out) if args.out else default
+    clash = _check_kind(out, spheres)
+    if clash:
+        print(clash, file=sys.stderr)
+        return 2
     contact = Contact(damping=args.damping) if args.damping else None
-    deck = repose_deck(_out(args, "repose"), lib, contact=contact, n_grains=n, table_radius=p["table_radius"],
-                       max_uses=_max_uses(lib, n, p["max_uses"]),
-                       pour_time=p["pour_time"], settle_time=p["settle_time"], n_stages=p["n_stages"], seed=args.seed)
+    common = dict(contact=contact, table_radius=p["table_radius"], pour_time=p["pour_time"],
+                  settle_time=p["settle_time"], n_stages=p["n_stages"], seed=args.seed)
+    if spheres:
+        n, rough, note = _sphere_pile(args, p)
+        print(f"glass spheres: {note}, rho = {p['sphere_rho']:g} kg/m^3")
+        deck = repose_deck(out, [], n_grains=n, sphere_diameter=p["sphere_diameter"], rho_s=p["sphere_rho"],
+                           table_sphere_r=rough, **common)  # type: ignore[arg-type]
+    else:
+        n = args.grains or p["n_grains"]
+        lib = _library(args, max(p["n_templates"], -(-n // p["max_uses"])))
+        deck = repose_deck(out, lib, n_grains=n, max_uses=_max_uses(lib, n, p["max_uses"]),
+                           **common)  # type: ignore[arg-type]
     print(f"wrote {deck.input} ({deck.steps} steps of {deck.dt:g} s)")
     if not args.run:
         return 0
     rc = _run(deck, args, "stock")
     if rc:
         return rc
-    res = analyse_repose(deck.folder)
-    print(f"repose angle {res['angle_deg']:.1f} +/- {res['stderr_deg']:.1f} deg (paper: 37 simulated, 38 measured)")
+    try:
+        res = analyse_repose(deck.folder)
+    except ValueError as exc:
+        n_left = "spheres" if spheres else "grains"
+        print(f"no repose angle: {exc}. Too few {n_left} stayed on the table to build a pile "
+              "(a larger --scale gives a larger table)", file=sys.stderr)
+        return 1
+    ref = ("mu_o = tan = {:.3f}; the paper gives no glass-sphere angle".format(res["mu_s"]) if spheres
+           else "paper: 37 simulated, 38 measured")
+    print(f"repose angle {res['angle_deg']:.1f} +/- {res['stderr_deg']:.1f} deg ({ref})")
     return 0
 
 
@@ -351,6 +403,10 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     _common(p, scale=False)
     p.add_argument("--scale", choices=("quick", "medium", "paper"), default="quick",
                    help="experiment size (default quick; medium: 500 grains)")
+    p.add_argument("--spheres", action="store_true",
+                   help="pour glass spheres (the sphere flume's diameter and density; mu_o of eq. 4) instead of "
+                        "grains, as many as give the grain pile's solid volume (--grains N: N spheres); "
+                        "default --out inputs/repose/<scale>_spheres")
     p.set_defaults(func=cmd_repose)
 
     p = sub.add_parser("settling", help="single-grain settling in still water: resolution study and Sk sweep")

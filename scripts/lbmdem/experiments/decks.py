@@ -127,30 +127,68 @@ def _body_dumps(every: int, prefix: str = "post") -> str:
     return "\n".join(lines)
 
 
+def table_roughness(d_mean: float) -> float:
+    """Radius of the repose table's roughness spheres: hollows about a grain radius wide."""
+    return float(f"{0.4 * d_mean:.2g}")
+
+
+def grain_pile(library: Sequence[LibraryEntry], n_grains: int, max_uses: int = 3, seed: int = 1) -> dict[str, float]:
+    """Solid volume (m^3) and mean d_o (m) of the grains ``repose_deck`` would pour with these arguments."""
+    picks = choose(library, n_grains, max_uses, seed)
+    vol = sum(float(library[i].template.volume) * n for i, n in picks)
+    d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
+    return {"solid_volume": vol, "d_mean": d_mean, "n_grains": float(n_grains)}
+
+
+def spheres_for_volume(volume: float, diameter: float) -> int:
+    """Number of spheres of ``diameter`` with (to the nearest sphere) the given total solid volume."""
+    return max(int(round(volume / (math.pi / 6 * diameter**3))), 1)
+
+
 def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: int = 150, table_radius: float = 0.02,
                 max_uses: int = 3, contact: Contact | None = None, dt: float | None = None,
                 pour_time: float | None = None, settle_time: float = 1.0, table_sphere_r: float | None = None,
-                seed: int = 1, dump_every_s: float = 0.05, ntry: int = 100000, n_stages: int = 6) -> Deck:
+                seed: int = 1, dump_every_s: float = 0.05, ntry: int = 100000, n_stages: int = 6,
+                sphere_diameter: float | None = None, rho_s: float = RHO_S) -> Deck:
     """Dry pouring onto a rough circular table (paper 2.3): no fluid, stock LIGGGHTS suffices.
 
     The table is a square lattice of frozen spheres on a disk of ``table_radius``
     (roughness); grains falling off its edge leave the box and are deleted.
     Grains are poured from a narrow cylinder above the table's centre at a rate
     that keeps the apex fed without building a jet.
+
+    ``sphere_diameter`` pours ``n_grains`` plain spheres of that diameter and
+    density ``rho_s`` instead (glass spheres, mu_o of eq. 4): single-sphere
+    atoms integrated by ``fix nve/sphere`` (no fix multisphere, no body dumps;
+    the library is not used), same contact model, table and pouring.
     """
     folder = Path(folder)
     (folder / "post").mkdir(parents=True, exist_ok=True)
     c = contact or Contact()
-    picks = choose(library, n_grains, max_uses, seed)
-    tblock, info = _templates_block(folder, library, picks, ntry=ntry)
-    vols = [float(library[i].template.volume) for i, _ in picks]
-    m_small = min(vols) * RHO_S
+    spheres = sphere_diameter is not None
+    if spheres:
+        assert sphere_diameter is not None
+        v_sph = math.pi / 6 * sphere_diameter**3
+        s_tpl = primes_above(15485863 % 1_000_000 + 10007, 2)
+        tblock = (f"fix pts1 all particletemplate/sphere {s_tpl[0]} atom_type 1 density constant {rho_s:g} "
+                  f"radius constant {sphere_diameter / 2:g}\n"
+                  f"fix pdd all particledistribution/discrete {s_tpl[1]} 1 pts1 1.0")
+        info = [{"type": 1, "name": "sphere", "count": n_grains, "volume": v_sph, "d_o": sphere_diameter, "S_f": 1.0,
+                 "n_spheres": 1}]
+        m_small = v_sph * rho_s
+        d_mean = float(sphere_diameter)
+    else:
+        picks = choose(library, n_grains, max_uses, seed)
+        tblock, info = _templates_block(folder, library, picks, ntry=ntry)
+        tblock = tblock.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
+        vols = [float(library[i].template.volume) for i, _ in picks]
+        m_small = min(vols) * rho_s
+        d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
     tc = contact_time(m_small, c.kn)
     if dt is None:
         dt = float(f"{tc / 25:.2g}")
-    d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
-    if table_sphere_r is None:  # roughness: hollows about a grain radius wide
-        table_sphere_r = float(f"{0.4 * d_mean:.2g}")
+    if table_sphere_r is None:
+        table_sphere_r = table_roughness(d_mean)
     # expected pile: cone of base table_radius at ~37 degrees
     h_pile = table_radius * math.tan(math.radians(40))
     if pour_time is None:
@@ -165,6 +203,8 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     s = primes_above(32452843 + seed, n_stages)
     # pour in stages, the funnel following the growing apex (drop height ~ 2 d_o)
     stage_lines = []
+    orient = "" if spheres else " orientation random"
+    ins_group = "grains" if spheres else "all"
     per = [n_grains // n_stages + (1 if k < n_grains % n_stages else 0) for k in range(n_stages)]
     steps_per = [max(int(math.ceil(p / rate / dt)), 1) for p in per]
     for k in range(n_stages):
@@ -172,14 +212,31 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
         zhi = zlo + 4.0 * d_mean
         stage_lines.append(
             f"region funnel{k} cylinder z 0 0 {r_ins:g} {zlo:g} {zhi:g} units box\n"
-            f"fix ins{k} all insert/rate/region seed {s[k]} distributiontemplate pdd nparticles {per[k]} "
+            f"fix ins{k} {ins_group} insert/rate/region seed {s[k]} distributiontemplate pdd nparticles {per[k]} "
             f"particlerate {rate:g} insert_every {max(int(round(0.02 / dt)), 1)} overlapcheck yes all_in no "
-            f"vel constant 0. 0. -0.05 orientation random region funnel{k} ntry_mc 10000\n"
+            f"vel constant 0. 0. -0.05{orient} region funnel{k} ntry_mc 10000\n"
             f"run {steps_per[k]}\nunfix ins{k}")
     stages = "\n".join(stage_lines)
     steps_pour = sum(steps_per)
-    deck = f"""# Angle of repose, dry multisphere gravel (Zhang et al. 2023, section 2.3)
-# generated by lbmdem.experiments.decks.repose_deck: {n_grains} grains of {len(picks)} shapes (<= {max_uses} uses each)
+    if spheres:
+        title = "glass spheres (reference mu_o of eq. 4)"
+        what = (f"{n_grains} plain spheres, d = {d_mean * 1e3:g} mm, rho = {rho_s:g} kg/m^3 "
+                "(fix nve/sphere, no fix multisphere)")
+        integr = ("# the poured spheres join group grains (insertion fixes act on it); the table stays frozen\n"
+                  "fix integr grains nve/sphere")
+        dumps = (f"dump datom all custom {every} post/atoms.*.dump id type x y z vx vy vz fx fy fz radius\n"
+                 "dump_modify datom sort id")
+        final_cols = "id type x y z radius"
+        group_line = "group grains type 1\n"
+    else:
+        title = "dry multisphere gravel"
+        what = f"{n_grains} grains of {len(picks)} shapes (<= {max_uses} uses each)"
+        integr = "fix integr all multisphere"
+        dumps = _body_dumps(every)
+        final_cols = "id type mol x y z radius"
+        group_line = ""
+    deck = f"""# Angle of repose, {title} (Zhang et al. 2023, section 2.3)
+# generated by lbmdem.experiments.decks.repose_deck: {what}
 shell mkdir post
 atom_style sphere
 atom_modify map array sort 0 0
@@ -206,26 +263,31 @@ create_atoms 2 region table
 set type 2 diameter {2 * table_sphere_r:g}
 set type 2 density {RHO_S:g}
 group table type 2
-
+{group_line}
 {tblock}
 
-fix integr all multisphere
+{integr}
 thermo_style custom step atoms ke cpu
 thermo {thermo_every}
 thermo_modify lost ignore norm no
 run 1
-{_body_dumps(every)}
+{dumps}
 {stages}
 run {steps_settle}
-write_dump all custom post/final.dump id type mol x y z radius
+write_dump all custom post/final.dump {final_cols}
 """
     inp = folder / "in.repose"
     inp.write_text(deck)
-    d = Deck(folder, inp, 1 + steps_pour + steps_settle, dt, {"atoms": "post/atoms.*.dump", "bodies": "post/bodies.*.dump",
-                                                           "final": "post/final.dump"},
-             {"experiment": "repose", "n_grains": n_grains, "table_radius": table_radius, "templates": info,
-              "contact_time": tc, "pour_time": pour_time, "settle_time": settle_time, "table_sphere_r": table_sphere_r,
-              "d_mean": d_mean})
+    dump_globs = {"atoms": "post/atoms.*.dump", "final": "post/final.dump"}
+    if not spheres:
+        dump_globs["bodies"] = "post/bodies.*.dump"
+    meta: dict[str, object] = {"experiment": "repose", "n_grains": n_grains, "table_radius": table_radius,
+                               "templates": info, "contact_time": tc, "pour_time": pour_time,
+                               "settle_time": settle_time, "table_sphere_r": table_sphere_r, "d_mean": d_mean,
+                               "spheres": spheres, "rho_s": rho_s,
+                               "solid_volume": sum(float(t["volume"]) * int(t["count"])  # type: ignore[arg-type]
+                                                   for t in info)}
+    d = Deck(folder, inp, 1 + steps_pour + steps_settle, dt, dump_globs, meta)
     d.write_meta()
     return d
 

@@ -51,21 +51,30 @@ def analyse_repose(folder: str | Path, out: str | Path | None = None, n_sectors:
     deck = Deck.load(folder)
     out = Path(out or deck.folder / "analysis")
     dump = deck.folder / deck.dumps.get("final", "post/final.dump")
-    if not dump.exists():
+    if not dump.exists():  # a run stopped before its end: the last periodic sphere dump
         frames = read_frames(str(deck.folder / deck.dumps["atoms"]))
         fr = frames[-1]
     else:
         fr = read_frames(dump)[-1]
+    spheres = bool(deck.meta.get("spheres", False))
     grains = fr["type"] == 1
     x, y, z, r = fr["x"][grains], fr["y"][grains], fr["z"][grains], fr["radius"][grains]
-    n_bodies = int(np.unique(fr["mol"][grains]).size) if fr.has("mol") else -1
+    if spheres:  # plain sphere atoms (no mol column): one body per atom
+        n_bodies = int(grains.sum())
+    else:
+        n_bodies = int(np.unique(fr["mol"][grains]).size) if fr.has("mol") else -1
     table_top = float(deck.meta.get("table_sphere_r", 0.0))  # type: ignore[arg-type]
+    if x.size == 0:
+        raise ValueError(f"{dump}: no poured {'spheres' if spheres else 'grains'} left on the table (no pile)")
     res = repose.repose_angle(x, y, z, r, center=(0.0, 0.0), base=table_top, n_sectors=n_sectors)
-    figs = plots.plot_repose_profile(np.hypot(x, y), z + r, res, out / "repose_profile")
+    # the paper's 37/38 degrees are the grains' angle: no reference line for the glass spheres
+    figs = plots.plot_repose_profile(np.hypot(x, y), z + r, res, out / "repose_profile",
+                                     paper_angle=None if spheres else PAPER["repose_sim_deg"])
     data = {"angle_deg": res.angle_deg, "stderr_deg": res.stderr_deg, "sector_angles_deg": res.sector_angles_deg,
             "height_m": res.height, "n_bodies_on_table": n_bodies, "n_poured": deck.meta.get("n_grains"),
-            "mu_s": float(np.tan(np.radians(res.angle_deg))), "paper_sim_deg": PAPER["repose_sim_deg"],
-            "paper_exp_deg": PAPER["repose_exp_deg"], "figures": [str(f) for f in figs]}
+            "mu_s": float(np.tan(np.radians(res.angle_deg))), "spheres": spheres,
+            "paper_sim_deg": PAPER["repose_sim_deg"], "paper_exp_deg": PAPER["repose_exp_deg"],  # the grains' angle
+            "figures": [str(f) for f in figs]}
     _write(out, "results.json", data)
     return data
 

@@ -31,11 +31,17 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
         "settling": {"box": (0.025, 0.025, 0.06), "release_height": 0.05, "dx0": 0.5e-3,
                      "resolutions": (1.0e-3, 0.5e-3), "resolution_grains": 2,
                      "sk_values": (0.0, 0.35, 0.7), "sk_grains": 3, "sim_time": 0.18, "u_max": 0.45},
-        "flume": {"n_grains": 120, "L": 0.042, "W": 10.5e-3, "H": 0.06, "dx": 0.75e-3, "sim_time": 2.0,
-                  "t_average_from": 1.0, "max_uses": 2, "sk": 0.70, "slopes": (0.04, 0.06),
-                  "u_max": 0.5, "mach": 0.15, "cs": 0.17, "sphere_diameter": 4.0e-3, "sphere_rho": 2500.0},
+        "flume": {"n_grains": 120, "L": 0.042, "W": 10.5e-3, "H": 0.06, "dx": 0.5e-3, "sim_time": 2.0,
+                  "t_average_from": 1.0, "max_uses": 2, "sk": 0.70, "slopes": (0.06, 0.08, 0.10),
+                  "u_max": 1.0, "mach": 0.15, "cs": 0.17, "sphere_diameter": 4.0e-3, "sphere_rho": 2500.0},
     },
 }
+
+# Glass spheres of the repose ``--spheres`` pile (mu_o of eq. 4): the same spheres as the glass-sphere flume,
+# read from its paper entry so the numbers live in one place.
+GLASS_SPHERES: dict[str, float] = {k: SCALES["paper"]["flume"][k] for k in ("sphere_diameter", "sphere_rho")}
+for _entries in SCALES.values():
+    _entries["repose"].update(GLASS_SPHERES)
 
 
 def params(scale: str, experiment: str) -> dict[str, Any]:
