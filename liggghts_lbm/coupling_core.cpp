@@ -9,6 +9,10 @@
 
 #include "lbm_d3q19.h"
 
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
+
 namespace lbm {
 namespace coupling {
 
@@ -23,15 +27,58 @@ inline bool owned(const int n[3], int x, int y, int z) {
   return x >= 0 && y >= 0 && z >= 0 && x < n[0] && y < n[1] && z < n[2];
 }
 
-// First-entry parameters of the segment p + t d (t in [0,1]) for n spheres in
-// SoA form (same formula as ray_sphere_entry): 0 if p is inside, +inf if the
-// segment does not enter within [0,1]. Branch-free so that it vectorises; the
-// square root's argument is clamped to >= 0, so errno handling is not needed.
-#if defined(__GNUC__) && !defined(__clang__)
-__attribute__((optimize("no-math-errno")))
-#endif
-void entry_params(int n, const double *__restrict cx, const double *__restrict cy, const double *__restrict cz,
-                  const double *__restrict r2, const double p[3], const double d[3], double *__restrict out) {
+// First entry of the segment p + t d (t in [0,1]) into the union of n
+// spheres in SoA form: per sphere the same formula as ray_sphere_entry (0 if p
+// is inside, +inf if the segment does not enter within [0,1]), then the
+// minimum. Returns it (+inf: no sphere entered) and in *which the index of the
+// first sphere attaining it (-1: none). n must be a multiple of kEntryLanes
+// (the caller pads with spheres that are never entered); ct is scratch (n).
+#if defined(__AVX__)
+// Explicit vectors: GCC does not if-convert (hence vectorise) the scalar form
+// below without -fno-trapping-math, and the scalar form's branches are
+// unpredictable. Four lanes: a solid cell has ~5 candidate spheres.
+constexpr int kEntryLanes = 4;
+double first_entry(int n, const double *__restrict cx, const double *__restrict cy, const double *__restrict cz,
+                   const double *__restrict r2, const double p[3], const double d[3], double *__restrict ct,
+                   int *which) {
+  const __m256d p0 = _mm256_set1_pd(p[0]), p1 = _mm256_set1_pd(p[1]), p2 = _mm256_set1_pd(p[2]);
+  const __m256d d0 = _mm256_set1_pd(d[0]), d1 = _mm256_set1_pd(d[1]), d2 = _mm256_set1_pd(d[2]);
+  const __m256d a2 = _mm256_set1_pd(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), inf = _mm256_set1_pd(INFINITY);
+  __m256d tmin = inf;
+  for (int m = 0; m < n; m += kEntryLanes) {
+    const __m256d m0 = p0 - _mm256_load_pd(cx + m), m1 = p1 - _mm256_load_pd(cy + m),
+                  m2 = p2 - _mm256_load_pd(cz + m);
+    const __m256d cc = m0 * m0 + m1 * m1 + m2 * m2 - _mm256_load_pd(r2 + m);
+    const __m256d bb = m0 * d0 + m1 * d1 + m2 * d2;
+    const __m256d disc = bb * bb - a2 * cc;
+    const __m256d den = -bb + _mm256_sqrt_pd(_mm256_max_pd(disc, zero));
+    const __m256d t = cc / _mm256_blendv_pd(one, den, _mm256_cmp_pd(den, zero, _CMP_GT_OQ));
+    const __m256d enters = _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(bb, zero, _CMP_LT_OQ),
+                                                       _mm256_cmp_pd(disc, zero, _CMP_GE_OQ)),
+                                         _mm256_cmp_pd(t, one, _CMP_LE_OQ));
+    const __m256d v = _mm256_blendv_pd(_mm256_blendv_pd(inf, t, enters), zero, _mm256_cmp_pd(cc, zero, _CMP_LE_OQ));
+    _mm256_store_pd(ct + m, v);
+    tmin = _mm256_min_pd(tmin, v);
+  }
+  // horizontal minimum, then the first lane that attains it (the values are
+  // never NaN)
+  __m256d h = _mm256_min_pd(tmin, _mm256_permute2f128_pd(tmin, tmin, 1));
+  h = _mm256_min_pd(h, _mm256_permute_pd(h, 5));
+  const double best = _mm256_cvtsd_f64(h);
+  // (branch-free: which chunk holds the minimum is unpredictable)
+  std::uint64_t bits = 0;
+  for (int m = 0; m < n; m += kEntryLanes)
+    bits |= static_cast<std::uint64_t>(_mm256_movemask_pd(_mm256_cmp_pd(_mm256_load_pd(ct + m), h, _CMP_EQ_OQ)))
+            << m;
+  *which = best == INFINITY ? -1 : __builtin_ctzll(bits | (std::uint64_t{1} << 63));
+  return best;
+}
+#else
+constexpr int kEntryLanes = 1;
+double first_entry(int n, const double *__restrict cx, const double *__restrict cy, const double *__restrict cz,
+                   const double *__restrict r2, const double p[3], const double d[3], double *__restrict ct,
+                   int *which) {
   const double p0 = p[0], p1 = p[1], p2 = p[2], d0 = d[0], d1 = d[1], d2 = d[2];
   const double a2 = d0 * d0 + d1 * d1 + d2 * d2;
   for (int m = 0; m < n; ++m) {
@@ -42,9 +89,18 @@ void entry_params(int n, const double *__restrict cx, const double *__restrict c
     const double den = -bb + std::sqrt(disc > 0.0 ? disc : 0.0);
     const double t = cc / (den > 0.0 ? den : 1.0);
     const bool enters = (bb < 0.0) & (disc >= 0.0) & (t <= 1.0);
-    out[m] = cc <= 0.0 ? 0.0 : (enters ? t : INFINITY);
+    ct[m] = cc <= 0.0 ? 0.0 : (enters ? t : INFINITY);
   }
+  double best = INFINITY;
+  *which = -1;
+  for (int m = 0; m < n; ++m)
+    if (ct[m] < best) {
+      best = ct[m];
+      *which = m;
+    }
+  return best;
 }
+#endif
 
 }  // namespace
 
@@ -129,46 +185,92 @@ void ParticleCoupling::build_instances(const FluidContext &ctx) {
 void ParticleCoupling::flag(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   const std::size_t sy = lat.stride_y(), sz = lat.stride_z();
+  const std::uint8_t *type = lat.node_type();
 
   std::swap(owner_, owner_prev_);
   std::swap(solid_, solid_prev_);
   // owner_ holds the flags of two steps ago for the cells in solid_: clear them.
   for (const SolidCell &s : solid_) owner_[s.c] = -1;
   solid_.clear();
+  covered_.clear();
 
-  for (int k = 0; k < static_cast<int>(inst_.size()); ++k) {
-    const Instance &in = inst_[k];
-    int lo[3], hi[3];
+  // Bounding box of each body's spheres (local coordinates, clipped to the
+  // padded block; empty: lo > hi).
+  const int nb = static_cast<int>(bodies_.size());
+  body_box_.assign(6 * static_cast<std::size_t>(nb), 0);
+  for (int b = 0; b < nb; ++b) {
+    int *box = &body_box_[6 * static_cast<std::size_t>(b)];
     for (int d = 0; d < 3; ++d) {
-      lo[d] = std::max(-1, static_cast<int>(std::ceil(in.centre[d] - in.radius)));
-      hi[d] = std::min(n_[d], static_cast<int>(std::floor(in.centre[d] + in.radius)));
+      box[d] = n_[d] + 1;
+      box[3 + d] = -2;
     }
-    for (int z = lo[2]; z <= hi[2]; ++z) {
-      const double dz = z - in.centre[2];
-      for (int y = lo[1]; y <= hi[1]; ++y) {
-        const double dy = y - in.centre[1];
-        const double rem = in.r2 - dz * dz - dy * dy;
-        if (rem <= 0.0) continue;
-        const double h = std::sqrt(rem);
-        const int x0 = std::max(lo[0], static_cast<int>(std::ceil(in.centre[0] - h)));
-        const int x1 = std::min(hi[0], static_cast<int>(std::floor(in.centre[0] + h)));
-        const bool yz_owned = y >= 0 && y < n_[1] && z >= 0 && z < n_[2];
+    for (int k = body_first_[b]; k < body_last_[b]; ++k)
+      for (int d = 0; d < 3; ++d) {  // the sweep's bounds of instance k, see below
+        const int lo = std::max(-1, static_cast<int>(std::ceil(inst_[k].centre[d] - inst_[k].radius)));
+        const int hi = std::min(n_[d], static_cast<int>(std::floor(inst_[k].centre[d] + inst_[k].radius)));
+        box[d] = std::min(box[d], lo);
+        box[3 + d] = std::max(box[3 + d], hi);
+      }
+  }
+  // The flag arrays are cold (the fluid kernel streamed the lattice through
+  // the caches since the last step) and the rows are short: fetch the next
+  // body's rows while this body's spheres are swept.
+  auto prefetch_body = [&](int b) {
+    if (b >= nb) return;
+    const int *box = &body_box_[6 * static_cast<std::size_t>(b)];
+    for (int z = box[2]; z <= box[5]; ++z)
+      for (int y = box[1]; y <= box[4]; ++y) {
         const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
-        for (int x = x0; x <= x1; ++x) {
-          const double dx = x - in.centre[0];
-          if (dx * dx + dy * dy + dz * dz >= in.r2) continue;
+        for (const int x : {box[0], box[3]}) {
           const std::size_t c = row + static_cast<std::ptrdiff_t>(x);
-          if (owner_[c] >= 0) continue;  // already claimed (first body wins)
-          const std::uint8_t t = lat.node_type(c);
-          const bool own = yz_owned && x >= 0 && x < n_[0];
-          if (own) {
-            if (!(t == kFluid || owner_prev_[c] >= 0)) continue;  // static solid of the fluid fix
-          } else if (t == kWall) {
-            continue;
+          __builtin_prefetch(type + c);
+          __builtin_prefetch(owner_.data() + c);
+          __builtin_prefetch(owner_prev_.data() + c);
+          __builtin_prefetch(owner_inst_.data() + c, 1);
+        }
+      }
+  };
+
+  prefetch_body(0);
+  for (int b = 0; b < nb; ++b) {
+    if (body_first_[b] == body_last_[b]) continue;
+    prefetch_body(b + 1);
+    for (int k = body_first_[b]; k < body_last_[b]; ++k) {
+      const Instance &in = inst_[k];
+      int lo[3], hi[3];
+      for (int d = 0; d < 3; ++d) {
+        lo[d] = std::max(-1, static_cast<int>(std::ceil(in.centre[d] - in.radius)));
+        hi[d] = std::min(n_[d], static_cast<int>(std::floor(in.centre[d] + in.radius)));
+      }
+      for (int z = lo[2]; z <= hi[2]; ++z) {
+        const double dz = z - in.centre[2];
+        for (int y = lo[1]; y <= hi[1]; ++y) {
+          const double dy = y - in.centre[1];
+          const double rem = in.r2 - dz * dz - dy * dy;
+          if (rem <= 0.0) continue;
+          const double h = std::sqrt(rem);
+          const int x0 = std::max(lo[0], static_cast<int>(std::ceil(in.centre[0] - h)));
+          const int x1 = std::min(hi[0], static_cast<int>(std::floor(in.centre[0] + h)));
+          const bool yz_owned = y >= 0 && y < n_[1] && z >= 0 && z < n_[2];
+          const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
+          for (int x = x0; x <= x1; ++x) {
+            const double dx = x - in.centre[0];
+            if (dx * dx + dy * dy + dz * dz >= in.r2) continue;
+            const std::size_t c = row + static_cast<std::ptrdiff_t>(x);
+            if (owner_[c] >= 0) continue;  // already claimed (first body wins)
+            const std::uint8_t t = type[c];
+            const bool own = yz_owned && x >= 0 && x < n_[0];
+            if (own) {
+              if (!(t == kFluid || owner_prev_[c] >= 0)) continue;  // static solid of the fluid fix
+            } else if (t == kWall) {
+              continue;
+            }
+            owner_[c] = in.body;
+            owner_inst_[c] = k;
+            solid_.push_back({c, x, y, z, in.body});
+            // covered (fluid -> solid) owned nodes for refill(), in the order of solid_
+            if (own && owner_prev_[c] < 0) covered_.push_back(solid_.back());
           }
-          owner_[c] = in.body;
-          owner_inst_[c] = k;
-          solid_.push_back({c, x, y, z});
         }
       }
     }
@@ -193,10 +295,13 @@ void ParticleCoupling::refill(FluidContext &ctx) {
   for (int d = 0; d < 3; ++d)
     nglob[d] = std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx());
 
-  // Covered nodes: fluid -> solid.
-  for (const SolidCell &s : solid_) {
-    if (owner_prev_[s.c] >= 0) continue;
-    if (!owned(n_, s.x, s.y, s.z)) continue;
+  // Covered nodes: fluid -> solid (owned, listed by flag()). Their
+  // populations are cold and scattered: prefetch a few nodes ahead.
+  constexpr std::size_t kAhead = 4;
+  for (std::size_t n = 0; n < covered_.size(); ++n) {
+    if (n + kAhead < covered_.size())
+      for (int i = 0; i < kQ; ++i) __builtin_prefetch(&lat.src(i, covered_[n + kAhead].c));
+    const SolidCell &s = covered_[n];
     double m = 0.0, j[3] = {0.0, 0.0, 0.0};
     for (int i = 0; i < kQ; ++i) {
       const double f = lat.src(i, s.c);
@@ -210,7 +315,7 @@ void ParticleCoupling::refill(FluidContext &ctx) {
     lat.node_type(s.c) = kSolid;
     if (options_.conversion_force) {
       // the momentum the node would have streamed (post-collision sum) goes to the body
-      const int b = owner_[s.c];
+      const int b = s.body;
       const Instance &in = inst_[owner_inst_[s.c]];
       const Body &bd = bodies_[b];
       double r[3];
@@ -302,35 +407,81 @@ void ParticleCoupling::refill(FluidContext &ctx) {
 void ParticleCoupling::links(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
-  const double rw = options_.rho_wall;
-  const bool gi = options_.galilean_correction;
   const bool interp = options_.interpolated;
   double *src = lat.src();
   const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
+  std::ptrdiff_t nbr[kQ];
+  for (int i = 0; i < kQ; ++i) nbr[i] = lat.neighbour_offset(i);
 
+  // Candidate spheres of the current solid cell, SoA for the branch-free ray
+  // loop, padded to a multiple of kEntryLanes with spheres that are never
+  // entered (centre at 1e30: t >= ~1e30 > 1) so that it has no remainder.
   constexpr int kMaxCand = 64;
+  static_assert(kMaxCand % kEntryLanes == 0, "padding must fit");
   int cand[kMaxCand];
-  // candidate spheres of the current solid cell, SoA for the branch-free ray loop
   alignas(64) double ccx[kMaxCand], ccy[kMaxCand], ccz[kMaxCand], crr[kMaxCand], ct[kMaxCand];
-  links_.clear();
-  const auto tg0 = Clock::now();
-  // Geometry phase: links, q, wall points.
+  // The links are processed in batches: the geometry of a batch prefetches
+  // the populations its links will touch, the population pass then finds them
+  // in cache. A batch stays in L1/L2 (instead of a whole step's link records
+  // streamed through memory) and the prefetches overlap the geometry work.
+  constexpr std::size_t kBatch = 256;
+  links_.resize(kBatch + kQ);  // a batch ends after the solid cell that fills it
+  std::size_t nbatch = 0;
+  long long nlinks = 0;
+  double geometry_seconds = 0.0;
+  // The node types around the solid cells are cold (see flag()): fetch the
+  // next body's rows (its box grown by one node) while this body is linked.
+  const int nb = static_cast<int>(bodies_.size());
+  const std::size_t sy = lat.stride_y(), sz = lat.stride_z();
+  auto prefetch_types = [&](int b) {
+    if (b >= nb) return;
+    const int *box = &body_box_[6 * static_cast<std::size_t>(b)];
+    const int x0 = std::max(-1, box[0] - 1), x1 = std::min(n_[0], box[3] + 1);
+    for (int z = std::max(-1, box[2] - 1); z <= std::min(n_[2], box[5] + 1); ++z)
+      for (int y = std::max(-1, box[1] - 1); y <= std::min(n_[1], box[4] + 1); ++y) {
+        const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
+        __builtin_prefetch(type + row + static_cast<std::ptrdiff_t>(x0));
+        __builtin_prefetch(type + row + static_cast<std::ptrdiff_t>(x1));
+      }
+  };
+  int current_body = -1;
+  auto tg0 = Clock::now();
   for (const SolidCell &s : solid_) {
-    const int b = owner_[s.c];
-    int ncand = -1;  // candidate spheres of this solid cell, filled at its first link
-    bool cand_ready = false;
+    if (s.body != current_body) {
+      current_body = s.body;
+      prefetch_types(current_body + 1);
+    }
+    // Link directions: fluid node s.c + c_i (owned, kFluid) pulls direction i
+    // from the solid node s.c. Owned particle-solid cells are kSolid after
+    // refill(), so the type alone decides.
+    int dirs[kQ];
+    int nd = 0;
+    const bool inner = s.x >= 1 && s.y >= 1 && s.z >= 1 && s.x < n_[0] - 1 && s.y < n_[1] - 1 && s.z < n_[2] - 1;
     for (int i = 1; i < kQ; ++i) {
-      const int x = s.x + kCx[i], y = s.y + kCy[i], z = s.z + kCz[i];
-      if (!owned(n_, x, y, z)) continue;
-      const std::size_t cf = s.c + lat.neighbour_offset(i);
-      // owned particle-solid cells are kSolid after refill(): type alone decides
-      if (type[cf] != kFluid) continue;
-      if (!cand_ready) {
-        cand_ready = true;
-        ncand = 0;
-        const double sx = s.x, sy = s.y, sz = s.z;
-        const int first = body_first_[b], last = body_last_[b];
+      if (!inner && !owned(n_, s.x + kCx[i], s.y + kCy[i], s.z + kCz[i])) continue;
+      dirs[nd] = i;
+      nd += type[s.c + nbr[i]] == kFluid;
+    }
+    if (nd == 0) continue;
+
+    const int b = s.body;
+    const int first = body_first_[b], last = body_last_[b];
+    int ncand = 0;
+    {
+      const double sx = s.x, sy = s.y, sz = s.z;
+      if (last - first <= kMaxCand) {
+        // branch-free compaction (the test is unpredictable)
+        for (int k = first; k < last; ++k) {
+          const double dx = sx - inst_x_[k], dy = sy - inst_y_[k], dz = sz - inst_z_[k];
+          ccx[ncand] = inst_x_[k];
+          ccy[ncand] = inst_y_[k];
+          ccz[ncand] = inst_z_[k];
+          crr[ncand] = inst_[k].r2;
+          cand[ncand] = k;
+          ncand += dx * dx + dy * dy + dz * dz < inst_reach2_[k];
+        }
+      } else {
         for (int k = first; k < last; ++k) {
           const double dx = sx - inst_x_[k], dy = sy - inst_y_[k], dz = sz - inst_z_[k];
           if (dx * dx + dy * dy + dz * dz < inst_reach2_[k]) {
@@ -346,61 +497,87 @@ void ParticleCoupling::links(FluidContext &ctx) {
           }
         }
       }
-      // Link: fluid node cf pulls direction i from the solid node s.c.
+    }
+    int npad = ncand;
+    for (; npad > 0 && npad % kEntryLanes != 0; ++npad) {
+      ccx[npad] = ccy[npad] = ccz[npad] = 1e30;
+      crr[npad] = 0.0;
+    }
+
+    for (int j = 0; j < nd; ++j) {
+      const int i = dirs[j];
       const int ib = kOpposite[i];
-      const double p[3] = {static_cast<double>(x), static_cast<double>(y), static_cast<double>(z)};
+      const std::size_t cf = s.c + nbr[i];
+      const double p[3] = {static_cast<double>(s.x + kCx[i]), static_cast<double>(s.y + kCy[i]),
+                           static_cast<double>(s.z + kCz[i])};
       const double d[3] = {static_cast<double>(kCx[ib]), static_cast<double>(kCy[ib]), static_cast<double>(kCz[ib])};
       int hit = -1;
       double q = INFINITY;
       if (ncand >= 0) {
-        entry_params(ncand, ccx, ccy, ccz, crr, p, d, ct);
-        for (int m = 0; m < ncand; ++m)
-          if (ct[m] < q) {
-            q = ct[m];
-            hit = cand[m];
-          }
+        int m = -1;
+        q = first_entry(npad, ccx, ccy, ccz, crr, p, d, ct, &m);
+        if (m >= 0) hit = cand[m];
       } else {
-        q = ray_union_entry(p, d, inst_.data(), body_first_[b], body_last_[b], &hit, 1.0);
+        q = ray_union_entry(p, d, inst_.data(), first, last, &hit, 1.0);
       }
       if (hit < 0) {  // round-off at a grazing link: the node's own sphere, mid-link
         hit = owner_inst_[s.c];
         q = 0.5;
       }
       if (!interp) q = 0.5;
+      // the populations the population pass will read and write
+      __builtin_prefetch(src + static_cast<std::size_t>(ib) * N + cf);
+      __builtin_prefetch(src + static_cast<std::size_t>(i) * N + s.c, 1);
+      // the second value of the interpolation (address selected without a branch: q < 1/2 is unpredictable)
+      __builtin_prefetch(src + (q < 0.5 ? static_cast<std::size_t>(ib) * N + cf + nbr[i]
+                                        : static_cast<std::size_t>(i) * N + cf));
+      // written in place: a local record copied in afterwards stalls on store forwarding
       const Instance &in = inst_[hit];
-      LinkRec rec;
+      const Body &bd = bodies_[b];
+      LinkRec &rec = links_[nbatch++];
       rec.cf = cf;
       rec.cs = s.c;
       rec.q = q;
-      for (int k = 0; k < 3; ++k) rec.xb[k] = p[k] + q * d[k] + off[k] - in.shift[k];
+      for (int k = 0; k < 3; ++k) {
+        const double xb = p[k] + q * d[k] + off[k] - in.shift[k];  // wall point, body frame
+        rec.r[k] = xb - bd.xcm[k];
+      }
       rec.body = b;
       rec.i = i;
-      links_.push_back(rec);
+    }
+    if (nbatch >= kBatch) {
+      const auto tp0 = Clock::now();
+      geometry_seconds += std::chrono::duration<double>(tp0 - tg0).count();
+      link_populations(ctx, nbr, nbatch);
+      nlinks += static_cast<long long>(nbatch);
+      nbatch = 0;
+      tg0 = Clock::now();
     }
   }
+  geometry_seconds += seconds_since(tg0);
+  link_populations(ctx, nbr, nbatch);
+  nlinks += static_cast<long long>(nbatch);
+  timing_.link_geometry += geometry_seconds;
+  stats_.links += nlinks;
+}
 
-  timing_.link_geometry += seconds_since(tg0);
-  // Population phase: a plain loop over the links (no geometry), so that the
-  // scattered loads of many links are in flight at once; prefetch ahead.
-  const std::size_t nl = links_.size();
-  const LinkRec *L = links_.data();
-  constexpr std::size_t kAhead = 16;
-  for (std::size_t l = 0; l < nl; ++l) {
-    if (l + kAhead < nl) {
-      const LinkRec &a = L[l + kAhead];
-      const int ib = kOpposite[a.i];
-      __builtin_prefetch(src + static_cast<std::size_t>(ib) * N + a.cf);
-      __builtin_prefetch(src + static_cast<std::size_t>(a.i) * N + a.cs, 1);
-      if (a.q < 0.5)
-        __builtin_prefetch(src + static_cast<std::size_t>(ib) * N + a.cf + lat.neighbour_offset(a.i));
-      else
-        __builtin_prefetch(src + static_cast<std::size_t>(a.i) * N + a.cf);
-    }
-    const LinkRec &r = L[l];
+// Population phase of the first `count` links in links_: Bouzidi values into the pull slots,
+// momentum exchange.
+void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[], std::size_t count) {
+  Lattice &lat = ctx.lattice;
+  const double rw = options_.rho_wall;
+  const bool gi = options_.galilean_correction;
+  double *src = lat.src();
+  const std::size_t N = lat.cell_count();
+  const std::uint8_t *type = lat.node_type();
+  for (std::size_t l = 0; l < count; ++l) {
+    const LinkRec &r = links_[l];
     const int i = r.i, ib = kOpposite[i];
     const Body &bd = bodies_[r.body];
-    double uw[3];
-    rigid_velocity(bd, r.xb, uw);
+    const double r0 = r.r[0], r1 = r.r[1], r2 = r.r[2];
+    const double uw[3] = {bd.vcm[0] + bd.omega[1] * r2 - bd.omega[2] * r1,
+                          bd.vcm[1] + bd.omega[2] * r0 - bd.omega[0] * r2,
+                          bd.vcm[2] + bd.omega[0] * r1 - bd.omega[1] * r0};
     const double cu = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
     const double mw = 6.0 * kWeight[i] * rw * cu;
     const std::size_t cf = r.cf;
@@ -408,7 +585,7 @@ void ParticleCoupling::links(FluidContext &ctx) {
     const double fout = src[static_cast<std::size_t>(ib) * N + cf];
     double val;
     if (q < 0.5) {
-      const std::size_t cff = cf + lat.neighbour_offset(i);
+      const std::size_t cff = cf + nbr[i];
       const std::uint8_t t2 = type[cff];
       // kFluid: owned fluid (owned particle-solid cells are kSolid); ghost
       // cells keep kGhost, so their particle flag decides
@@ -423,8 +600,12 @@ void ParticleCoupling::links(FluidContext &ctx) {
       val = inv * fout + (1.0 - inv) * src[static_cast<std::size_t>(i) * N + cf] + inv * mw;
     }
     src[static_cast<std::size_t>(i) * N + r.cs] = val;
-    // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i.
-    const double sum = fout + val;
+    // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
+    // with the reference state w_i rho0 taken out of both populations: this
+    // removes the constant pressure rho0 cs^2, which sums to zero over a closed
+    // surface but pushes a body into a wall or a neighbour it touches (there
+    // part of its surface has no fluid links); the Galilean term is unchanged.
+    const double sum = fout + val - 2.0 * kWeight[i] * rw;
     double fl[3] = {-kCx[i] * sum, -kCy[i] * sum, -kCz[i] * sum};
     if (gi) {
       const double dif = fout - val;
@@ -432,7 +613,6 @@ void ParticleCoupling::links(FluidContext &ctx) {
       fl[1] -= uw[1] * dif;
       fl[2] -= uw[2] * dif;
     }
-    const double r0 = r.xb[0] - bd.xcm[0], r1 = r.xb[1] - bd.xcm[1], r2 = r.xb[2] - bd.xcm[2];
     double *F = &force_[3 * r.body];
     double *T = &torque_[3 * r.body];
     F[0] += fl[0];
@@ -442,11 +622,9 @@ void ParticleCoupling::links(FluidContext &ctx) {
     T[1] += r2 * fl[0] - r0 * fl[2];
     T[2] += r0 * fl[1] - r1 * fl[0];
   }
-  stats_.links += static_cast<long long>(nl);
 }
 
-void ParticleCoupling::update_geometry(FluidContext &ctx) {
-  Lattice &lat = ctx.lattice;
+void ParticleCoupling::size_for(const Lattice &lat) {
   n_[0] = lat.nx();
   n_[1] = lat.ny();
   n_[2] = lat.nz();
@@ -458,6 +636,29 @@ void ParticleCoupling::update_geometry(FluidContext &ctx) {
     solid_.clear();
     solid_prev_.clear();
   }
+}
+
+void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies,
+                                             FluidContext &ctx) {
+  // flag with the previous step's particles (the current ones are kept aside),
+  // turn the owned ones into kSolid as refill() would have, account nothing
+  std::vector<Sphere> current_spheres(spheres);
+  std::vector<Body> current_bodies(bodies);
+  current_spheres.swap(spheres_);
+  current_bodies.swap(bodies_);
+  size_for(ctx.lattice);
+  build_instances(ctx);
+  flag(ctx);
+  for (const SolidCell &s : solid_)
+    if (owned(n_, s.x, s.y, s.z)) ctx.lattice.node_type(s.c) = kSolid;
+  covered_.clear();
+  spheres_.swap(current_spheres);
+  bodies_.swap(current_bodies);
+}
+
+void ParticleCoupling::update_geometry(FluidContext &ctx) {
+  Lattice &lat = ctx.lattice;
+  size_for(lat);
   const std::size_t nb = bodies_.size();
   force_.assign(3 * nb, 0.0);
   torque_.assign(3 * nb, 0.0);

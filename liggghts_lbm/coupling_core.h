@@ -39,6 +39,7 @@
 
 #include "coupling_geometry.h"
 #include "lbm_coupling_hook.h"
+#include "lbm_memory.h"
 
 namespace lbm {
 namespace coupling {
@@ -114,6 +115,12 @@ class ParticleCoupling : public CouplingHook {
   int owner(std::size_t cell) const { return cell < owner_.size() ? owner_[cell] : -1; }
   // Forget all flags (e.g. after the fluid was re-initialised).
   void reset();
+  // After a restart, before the first update_geometry(): flag the nodes of the
+  // particles as they were at the last step before the restart (owned ones
+  // become kSolid, no mass or force is accounted), so that the next step
+  // covers and refills exactly the nodes the uninterrupted run would.
+  void restore_previous_step(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies,
+                             FluidContext &context);
 
  private:
   struct Instance {  // a sphere (or a periodic image of it) touching this block
@@ -123,24 +130,27 @@ class ParticleCoupling : public CouplingHook {
     double shift[3];  // image shift (global index space) subtracted to get the body frame
     int body;
   };
-  struct LinkRec {      // one link, geometry phase -> population phase
+  struct LinkRec {      // one link of the current batch, geometry phase -> population phase
     std::size_t cf;     // fluid cell
     std::size_t cs;     // solid cell (the pull slot)
     double q;
-    double xb[3];       // wall point, body frame (global index space)
+    double r[3];        // lever arm: wall point - body's xcm (body frame)
     int body;
     int i;              // direction the fluid cell pulls
   };
   struct SolidCell {
     std::size_t c;
     int x, y, z;  // local coordinates (-1..n)
+    int body;     // owner_[c] (saves the scattered load)
   };
 
+  void size_for(const Lattice &lat);  // flag arrays and block extents for this lattice
   void build_instances(const FluidContext &ctx);
   void flag(FluidContext &ctx);
   void refill(FluidContext &ctx);
   void add_force_torque(int body, const double f[3], const double r[3]);
   void links(FluidContext &ctx);
+  void link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[], std::size_t count);
 
   CouplingOptions options_;
   std::vector<Sphere> spheres_;
@@ -155,11 +165,16 @@ class ParticleCoupling : public CouplingHook {
   // only if |x_s - c| < R + |c_i|, |c_i| <= sqrt 2).
   std::vector<double> inst_x_, inst_y_, inst_z_, inst_reach2_;
   std::vector<int> body_first_, body_last_;  // instance range per body (instances sorted by body)
-  std::vector<int> owner_;                    // per padded cell: owning body, -1 none
-  std::vector<int> owner_prev_;               // the same, previous step
-  std::vector<int> owner_inst_;               // per padded cell: instance that flagged it
+  // Per-cell flags on huge pages like the lattice: flagging and linking
+  // touch them at scattered rows (a 4 KiB page per z plane and array).
+  using CellInts = std::vector<int, HugePageAllocator<int>>;
+  CellInts owner_;       // per padded cell: owning body, -1 none
+  CellInts owner_prev_;  // the same, previous step
+  CellInts owner_inst_;  // per padded cell: instance that flagged it
   std::vector<SolidCell> solid_, solid_prev_;
-  std::vector<LinkRec> links_;
+  std::vector<SolidCell> covered_;  // owned cells of solid_ that were fluid the step before
+  std::vector<int> body_box_;       // per body: lo[3], hi[3] of its spheres' nodes (local, clipped)
+  std::vector<LinkRec> links_;      // the current batch of links() (a few hundred, cache resident)
   std::size_t cells_ = 0;
   int n_[3] = {0, 0, 0};
   bool geometry_done_ = false;  // update_geometry() ran, before_collide() pending

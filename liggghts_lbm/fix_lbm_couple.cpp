@@ -4,8 +4,10 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <sstream>
@@ -32,12 +34,15 @@ double wall_seconds() {
 }
 constexpr int kAtomRec = 11;  // x[3], radius, index, v[3], omega[3]
 constexpr int kBodyRec = 11;  // tag, xcm[3], vcm[3], omega[3], volume
+constexpr double kRestartMagic = 1280131395.0;  // "LBMC"
+constexpr double kRestartVersion = 1.0;
 }  // namespace
 
 FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg), hook_(this) {
   vector_flag = 1;
   size_vector = kVectorSize;
   global_freq = 1;
+  restart_global = 1;
   extvector = 0;
   peratom_flag = 1;
   size_peratom_cols = kPerAtomCols;
@@ -274,6 +279,15 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
 void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
   gather_particles(ctx);
   core_.options() = options_;
+  if (restore_flags_) {
+    // first LBM step after read_restart: the solid nodes of the step before
+    // the restart, so that this step covers/refills exactly what the straight
+    // run does (fix lbm/fluid's restart holds populations, not node flags)
+    core_.restore_previous_step(restart_spheres_, restart_bodies_, ctx);
+    restore_flags_ = false;
+    restart_spheres_.clear();
+    restart_bodies_.clear();
+  }
   core_.update_geometry(ctx);
 }
 
@@ -408,6 +422,75 @@ void FixLbmCouple::grow_arrays(int nmax) {
 
 void FixLbmCouple::copy_arrays(int i, int j, int /*delflag*/) {
   for (int k = 0; k < kPerAtomCols; ++k) array_atom[j][k] = array_atom[i][k];
+}
+
+void FixLbmCouple::write_restart(FILE *fp) {
+  // all quantities are global (identical on every rank after the reductions
+  // and the allgather of gather_particles): rank 0 writes them
+  if (comm->me != 0) return;
+  const std::vector<lbm::coupling::Sphere> &sp = core_.spheres();
+  const std::vector<lbm::coupling::Body> &bo = core_.bodies();
+  std::vector<double> blob = {kRestartMagic,
+                              kRestartVersion,
+                              double(ms_tag_max_),
+                              double(n_index_),
+                              double(have_prev_),
+                              double(have_held_),
+                              mass_cumulative_,
+                              double(f_prev_.size()),
+                              double(f_held_.size()),
+                              double(sp.size()),
+                              double(bo.size())};
+  blob.insert(blob.end(), stats_, stats_ + kVectorSize);
+  blob.insert(blob.end(), f_prev_.begin(), f_prev_.end());
+  blob.insert(blob.end(), f_held_.begin(), f_held_.end());
+  for (const lbm::coupling::Sphere &s : sp)
+    blob.insert(blob.end(), {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body)});
+  for (const lbm::coupling::Body &b : bo)
+    blob.insert(blob.end(), {b.xcm[0], b.xcm[1], b.xcm[2], b.vcm[0], b.vcm[1], b.vcm[2], b.omega[0], b.omega[1],
+                             b.omega[2]});
+  const int n = static_cast<int>(blob.size() * sizeof(double));
+  std::fwrite(&n, sizeof(int), 1, fp);
+  std::fwrite(blob.data(), sizeof(double), blob.size(), fp);
+}
+
+void FixLbmCouple::restart(char *buf) {
+  const double *r = reinterpret_cast<const double *>(buf);
+  if (r[0] != kRestartMagic || r[1] != kRestartVersion)
+    fail_all("Fix lbm/couple: the restart file's lbm/couple section is not of this version (re-create it)");
+  ms_tag_max_ = static_cast<int>(r[2]);
+  n_index_ = static_cast<int>(r[3]);
+  have_prev_ = r[4] != 0.0;
+  have_held_ = r[5] != 0.0;
+  mass_cumulative_ = r[6];
+  const std::size_t n_prev = static_cast<std::size_t>(r[7]), n_held = static_cast<std::size_t>(r[8]);
+  const std::size_t n_sph = static_cast<std::size_t>(r[9]), n_bod = static_cast<std::size_t>(r[10]);
+  r += 11;
+  std::copy(r, r + kVectorSize, stats_);
+  r += kVectorSize;
+  f_prev_.assign(r, r + n_prev);
+  r += n_prev;
+  f_held_.assign(r, r + n_held);
+  r += n_held;
+  restart_spheres_.resize(n_sph);
+  for (lbm::coupling::Sphere &s : restart_spheres_) {
+    s.centre[0] = r[0];
+    s.centre[1] = r[1];
+    s.centre[2] = r[2];
+    s.radius = r[3];
+    s.body = static_cast<int>(r[4]);
+    r += 5;
+  }
+  restart_bodies_.resize(n_bod);
+  for (lbm::coupling::Body &b : restart_bodies_) {
+    for (int d = 0; d < 3; ++d) {
+      b.xcm[d] = r[d];
+      b.vcm[d] = r[3 + d];
+      b.omega[d] = r[6 + d];
+    }
+    r += 9;
+  }
+  restore_flags_ = !restart_spheres_.empty();
 }
 
 double FixLbmCouple::memory_usage() {

@@ -45,6 +45,12 @@ class FixLbmCouple : public Fix {
   void grow_arrays(int) override;
   void copy_arrays(int, int, int) override;
   double memory_usage() override;
+  // Restart (restart_global): the held and previous-step forces, the body
+  // index space, the thermo vector and the spheres/bodies of the last LBM
+  // step, so that a run continued from a restart file repeats the straight
+  // run bitwise (with fix lbm/fluid's populations).
+  void write_restart(FILE *fp) override;
+  void restart(char *buf) override;
 
   // Global vector (thermo: f_ID[k], 1-based):
   //  1-3 total hydrodynamic force [N] (held average), 4-6 total torque [N m],
@@ -112,6 +118,11 @@ class FixLbmCouple : public Fix {
   double mass_cumulative_ = 0.0;
   double buoy_total_[3] = {0, 0, 0};
   int nmax_ = 0;
+  // from a restart file: the particles as the fluid saw them at the last LBM
+  // step, flagged once before the first step (no spurious cover/refill)
+  std::vector<lbm::coupling::Sphere> restart_spheres_;
+  std::vector<lbm::coupling::Body> restart_bodies_;
+  bool restore_flags_ = false;
 };
 
 }  // namespace LAMMPS_NS

@@ -237,6 +237,33 @@ def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path
         assert np.max(np.abs(res[1][1:, COL["tx"]])) + np.max(np.abs(res[1][1:, COL["ty"]])) > 0
 
 
+def test_restart_continues_the_coupled_run_bitwise(liggghts_lbm, tmp_path):
+    """400 LBM steps straight == 200 steps, write_restart, read_restart, 200
+    steps (on 2 ranks): the fluid populations (fix lbm/fluid), the held and
+    previous-step forces and the last step's solid nodes (fix lbm/couple) are
+    in the restart file, so the continued run repeats the straight one."""
+    d = tmp_path / "insert"
+    d.mkdir()
+    run(liggghts_lbm, write_deck(d, "insert.in", multisphere=True,
+                                 body=multisphere_body(ASYMMETRIC_BODY, 3, half_width=2e-4), run=0,
+                                 thermo=1, post="write_restart body.restart\n"))
+    straight = run_thermo(liggghts_lbm, restart_deck(d, "straight.in", d / "body.restart", "1 1 1", 4000, 500))
+    first = restart_deck(d, "first.in", d / "body.restart", "1 1 1", 2000, 500)
+    first.write_text(first.read_text() + "write_restart mid.restart\n")
+    run(liggghts_lbm, first)
+    cont = run_thermo(liggghts_lbm, restart_deck(d, "cont.in", d / "mid.restart", "2 1 1", 2000, 500), np_=2)
+    rows = {int(r[0]): r for r in straight}
+    common = [r for r in cont if int(r[0]) in rows]  # steps 2500, 3000, 3500, 4000, 4001
+    assert len(common) >= 5 and int(common[-1][0]) == int(straight[-1, 0])
+    for r in common:  # every printed row after the restart equals the straight run's
+        ref = rows[int(r[0])]
+        for key in ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz", "links", "uncovered", "covered"):
+            # force/torque components relative to the largest one (2 ranks sum in another order)
+            group = {"f": ("fx", "fy", "fz"), "t": ("tx", "ty", "tz")}.get(key[0], (key,))
+            scale = max(max(abs(ref[COL[k]]) for k in group), 1e-30)
+            assert abs(r[COL[key]] - ref[COL[key]]) <= 1e-10 * scale, (key, int(r[0]), r[COL[key]], ref[COL[key]])
+
+
 def test_shrink_only_changes_the_fluid_view(liggghts_lbm, tmp_path):
     t0 = run_thermo(liggghts_lbm, write_deck(tmp_path, "sk0.in", run=2000, thermo=50))
     t1 = run_thermo(liggghts_lbm, write_deck(tmp_path, "sk1.in", run=2000, thermo=50,

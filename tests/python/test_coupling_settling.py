@@ -45,8 +45,11 @@ def di_felice_wall_factor(d, width, re):
 
 CASES = {
     # name: d [m], rho_p, nu [m^2/s], dx, dt_lbm, box (W x W x H) [m], z0, LBM steps
-    # d = 8 dx, box 10 d x 10 d x 20 d (80 x 80 x 160 nodes), tau = 0.548
-    "Re10": dict(d=0.004, rho_p=1050.0, nu=1e-5, dx=5e-4, dt_lbm=4e-4, W=0.04, H=0.08, z0=0.07, steps=4000),
+    # d = 6 dx, box 20 d x 20 d x 30 d (120 x 120 x 180 nodes), tau = 0.548, ~20 min on one core.
+    # W/d = 20: Di Felice's factor (0.930) and the simulated box effect (+1.3 % from
+    # W/d = 10 to 20) differ less than at W/d = 10 (docs/coupling.md, settling study)
+    "Re10": dict(d=0.004, rho_p=1050.0, nu=1e-5, dx=0.004 / 6, dt_lbm=4e-4 * (0.004 / 6 / 5e-4) ** 2, W=0.08,
+                 H=0.12, z0=0.12 - 1.25 * 0.004, steps=5000),
     # d = 12 dx, box 8 d x 8 d x 24 d (96 x 96 x 288 nodes), tau = 0.514
     "Re100": dict(d=0.006, rho_p=1015.5, nu=2e-6, dx=5e-4, dt_lbm=6e-4, W=0.048, H=0.144, z0=0.133, steps=4500),
 }
