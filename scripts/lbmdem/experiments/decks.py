@@ -114,6 +114,25 @@ def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Seque
     return "\n".join(lines), info
 
 
+def _sphere_block(diameter: float, rho_s: float, count: int) -> tuple[str, list[dict[str, object]]]:
+    """particletemplate/sphere + particledistribution/discrete for plain glass spheres (LIGGGHTS'
+    particletemplate/multisphere refuses a single sphere), with the template info of _templates_block."""
+    v_sph = math.pi / 6 * diameter**3
+    seeds = primes_above(15485863 % 1_000_000 + 10007, 2)
+    block = (f"fix pts1 all particletemplate/sphere {seeds[0]} atom_type 1 density constant {rho_s:g} "
+             f"radius constant {diameter / 2:g}\n"
+             f"fix pdd all particledistribution/discrete {seeds[1]} 1 pts1 1.0")
+    info = [{"type": 1, "name": "sphere", "count": count, "volume": v_sph, "d_o": diameter, "S_f": 1.0,
+             "n_spheres": 1}]
+    return block, info
+
+
+# Per-atom computes named like the multisphere body properties of the flume's
+# body dump, so that plain spheres give a dump that body_series reads unchanged.
+SPHERE_BODY_PROPS = [("cid", "id"), ("ctype", "type"), ("cx", "x y z"), ("cv", "vx vy vz"),
+                     ("cw", "omegax omegay omegaz"), ("cf", "fx fy fz")]
+
+
 def _body_dumps(every: int, prefix: str = "post") -> str:
     props = [("cid", "id_multisphere", 1), ("ctype", "clumptype", 1), ("cx", "xcm", 3), ("cv", "vcm", 3),
              ("cq", "quat", 4), ("cw", "omega", 3), ("cf", "fcm", 3)]
@@ -168,14 +187,8 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     spheres = sphere_diameter is not None
     if spheres:
         assert sphere_diameter is not None
-        v_sph = math.pi / 6 * sphere_diameter**3
-        s_tpl = primes_above(15485863 % 1_000_000 + 10007, 2)
-        tblock = (f"fix pts1 all particletemplate/sphere {s_tpl[0]} atom_type 1 density constant {rho_s:g} "
-                  f"radius constant {sphere_diameter / 2:g}\n"
-                  f"fix pdd all particledistribution/discrete {s_tpl[1]} 1 pts1 1.0")
-        info = [{"type": 1, "name": "sphere", "count": n_grains, "volume": v_sph, "d_o": sphere_diameter, "S_f": 1.0,
-                 "n_spheres": 1}]
-        m_small = v_sph * rho_s
+        tblock, info = _sphere_block(sphere_diameter, rho_s, n_grains)
+        m_small = float(info[0]["volume"]) * rho_s
         d_mean = float(sphere_diameter)
     else:
         picks = choose(library, n_grains, max_uses, seed)
@@ -421,22 +434,23 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     check_lattice((L, W, H), fluid.dx, "flume deck")
     theta = math.atan(slope)
     gvec = (G * math.sin(theta), 0.0, -G * math.cos(theta))
-    if sphere_diameter is not None:
-        from lbmdem.experiments.library import LibraryEntry as LE
-        from lbmdem.analysis.multisphere import Template
-        sph = Template("sphere", [[0.0, 0.0, 0.0]], [sphere_diameter / 2])
-        library = [LE(sph, Path("sphere.txt"), 1.0)]
-        picks = [(0, n_grains)]
+    spheres = sphere_diameter is not None
+    if spheres:
+        assert sphere_diameter is not None
+        tblock, info = _sphere_block(sphere_diameter, rho_s, n_grains)
+        mass = float(info[0]["volume"]) * rho_s
+        d_mean = float(sphere_diameter)
+        n_spheres_total = n_grains
     else:
         picks = choose(library, n_grains, max_uses, seed)
-    vols = [float(library[i].template.volume) for i, _ in picks]
-    mass = min(vols) * rho_s
+        mass = min(float(library[i].template.volume) for i, _ in picks) * rho_s
+        d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
+        tblock, info = _templates_block(folder, library, picks, ntry=200000)
+        tblock = tblock.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
+        n_spheres_total = sum(int(library[i].template.n) * n for i, n in picks)
     if dt is None:
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
-    d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
-    tblock, info = _templates_block(folder, library, picks, ntry=200000)
-    tblock = tblock.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
     b = navier_slip if navier_slip is not None else 0.5 * fluid.dx
     s = primes_above(67867967 + seed, 1)
     eb = max(int(round(dump_body_every_s / dt)), 1)
@@ -446,15 +460,25 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     cols = []
     for cc, _, n in props:
         cols += [f"c_{cc}"] if n == 1 else [f"c_{cc}[{i}]" for i in range(1, n + 1)]
-    dumps = "\n".join([f"compute {cc} all multisphere property {p}" for cc, p, _ in props] + [
-        f"dump dbody all local {eb} post/bodies.*.dump {' '.join(cols)}",
-        f"dump datom all custom {ea} post/atoms.*.dump id type mol x y z vx vy vz fx fy fz radius",
-        "dump_modify datom sort id"])
+    if spheres:  # per-atom computes with the body dump's column names (no orientation)
+        scols = [c_ for c_ in cols if not c_.startswith("c_cq")]
+        dumps = "\n".join([f"compute {cc} all property/atom {p}" for cc, p in SPHERE_BODY_PROPS] + [
+            f"dump dbody all custom {eb} post/bodies.*.dump {' '.join(scols)}",
+            f"dump datom all custom {ea} post/atoms.*.dump id type x y z vx vy vz fx fy fz radius",
+            "dump_modify datom sort id"])
+    else:
+        dumps = "\n".join([f"compute {cc} all multisphere property {p}" for cc, p, _ in props] + [
+            f"dump dbody all local {eb} post/bodies.*.dump {' '.join(cols)}",
+            f"dump datom all custom {ea} post/atoms.*.dump id type mol x y z vx vy vz fx fy fz radius",
+            "dump_modify datom sort id"])
+    orient = "" if spheres else " orientation random"
+    integrate = "fix integr all nve/sphere" if spheres else "fix integr all multisphere"
     fl = FluidSpec(**{**asdict(fluid)})
     if not fl.profile_every:  # in LBM steps: about every 0.1 s
         dt_lbm = fl.mach * fl.dx / (fl.u_max * 3**0.5)
         fl.profile_every = max(int(round(0.1 / max(dt_lbm, dt))), 1)
-    deck = f"""# Flume: bedload transport of multisphere gravel (Zhang et al. 2023, section 3.1)
+    what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
+    deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
 {_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec)}
 fix side0 all wall/gran model hooke/stiffness tangential history primitive type 1 yplane 0.0 absolute_damping on
@@ -469,10 +493,10 @@ fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 
 region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box
 # insert/pack refills the domain up to n_grains every 0.05 s while the first grains settle (a narrow
 # channel does not take 1000 bounding spheres at once); grains stop coming once all are in
-fix ins all insert/pack seed {s[0]} distributiontemplate pdd vel constant 0. 0. 0. orientation random &
+fix ins all insert/pack seed {s[0]} distributiontemplate pdd vel constant 0. 0. 0.{orient} &
     insert_every {max(int(round(0.05 / dt)), 1)} overlapcheck yes all_in yes region fill particles_in_region {n_grains} &
     ntry_mc 100000
-fix integr all multisphere
+{integrate}
 {fl.couple_fix()}
 thermo_style custom step atoms ke cpu
 thermo {max(eb * 10, 1)}
@@ -488,6 +512,6 @@ run {steps}
              {"experiment": "flume", "slope": slope, "n_grains": n_grains, "L": L, "W": W, "H": H, "dx": fluid.dx,
               "Sk": fluid.shrink, "templates": info, "d_mean": d_mean, "sim_time": sim_time, "lattice_nodes": nodes,
               "navier_slip": b, "rho_s": rho_s, "spheres": sphere_diameter is not None,
-              "n_spheres_total": sum(int(library[i].template.n) * n for i, n in picks)})
+              "n_spheres_total": n_spheres_total})
     d.write_meta()
     return d

@@ -101,7 +101,9 @@ def body_series(deck: Deck, every: int = 1, tmin_s: float | None = None) -> dict
         V.append(fr.cols("c_cv[1]", "c_cv[2]", "c_cv[3]"))
         W.append(fr.cols("c_cw[1]", "c_cw[2]", "c_cw[3]") if fr.has("c_cw[1]") else np.zeros((fr.n, 3)))
         Fo.append(fr.cols("c_cf[1]", "c_cf[2]", "c_cf[3]") if fr.has("c_cf[1]") else np.zeros((fr.n, 3)))
-        Q.append(fr.cols("c_cq[1]", "c_cq[2]", "c_cq[3]", "c_cq[4]"))
+        # plain spheres (glass-sphere flume) have no orientation: identity quaternions
+        Q.append(fr.cols("c_cq[1]", "c_cq[2]", "c_cq[3]", "c_cq[4]") if fr.has("c_cq[1]")
+                 else np.tile([1.0, 0.0, 0.0, 0.0], (fr.n, 1)))
     if ids is None:
         raise FileNotFoundError(f"no body data in {deck.folder / deck.dumps['bodies']}")
     return {"t": np.array(ts), "ids": ids, "type": types, "x": np.array(X), "v": np.array(V), "omega": np.array(W),

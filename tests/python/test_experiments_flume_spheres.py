@@ -1,0 +1,42 @@
+"""The glass-sphere reference flume deck (paper 3.1): plain sphere atoms
+(LIGGGHTS' particletemplate/multisphere refuses one sphere), nve/sphere, a
+per-atom body dump with the multisphere body dump's column names; it runs on
+liggghts_lbm and the flume analysis reads it."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from lbmdem.experiments import decks, pipelines
+
+
+def sphere_flume(tmp_path, sim_time=0.004):
+    fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5)
+    return decks.flume_deck(tmp_path / "sp", [], fl, 0.05, n_grains=6, L=0.03, W=0.011, H=0.05, sim_time=sim_time,
+                            sphere_diameter=4e-3, rho_s=2500.0, dump_body_every_s=0.001)
+
+
+def test_sphere_flume_deck_uses_plain_spheres(tmp_path):
+    d = sphere_flume(tmp_path)
+    t = d.input.read_text()
+    assert "particletemplate/sphere" in t and "radius constant 0.002" in t and "density constant 2500" in t
+    assert "particletemplate/multisphere" not in t and "fix integr all nve/sphere" in t
+    assert "fix integr all multisphere" not in t and "orientation random" not in t
+    assert "compute cx all property/atom x y z" in t and "multisphere property" not in t
+    assert "particles_in_region 6" in t and d.meta["spheres"] and d.meta["n_spheres_total"] == 6
+
+
+@pytest.mark.liggghts
+def test_sphere_flume_runs_and_is_analysed(tmp_path, liggghts_lbm):
+    d = sphere_flume(tmp_path)
+    r = subprocess.run([str(liggghts_lbm), "-in", d.input.name, "-log", "log.liggghts"], cwd=d.folder,
+                       capture_output=True, text=True, errors="replace", timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:]
+    s = pipelines.body_series(d)
+    assert s["x"].shape[1] == 6 and len(s["t"]) >= 3
+    assert np.allclose(s["quat"][..., 0], 1.0)  # spheres: identity orientation
+    # released at rest in still water: slowly sinking (sub-mm in 4 ms), nothing flung around
+    assert np.all(np.abs(s["v"][-1]) < 0.1) and np.all(np.abs(s["omega"][-1]) < 50.0)
