@@ -24,6 +24,8 @@
 // depend on the order of the faces.
 #include "lbm_boundary.h"
 
+#include <algorithm>
+
 #include <cstring>
 
 namespace lbm {
@@ -144,7 +146,12 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
     const int hi = f % 2;
     const int layer = hi ? n[d] - 1 : 0;
     const int inward = hi ? -1 : 1;  // c_i[d] of the links entering the fluid through face f
-    const int t1 = (d + 1) % 3, t2 = (d + 2) % 3;
+    // tangential axes, the inner loop along the lower one (x when it is
+    // tangential): consecutive nodes are then adjacent in memory in all 19
+    // arrays; the y faces with t1 = z made every node a new cache line per
+    // array (the Navier-slip faces of the flume, 240 x 300 nodes, cost more
+    // than the kernel). Nodes are independent, so the order changes no value.
+    const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
     int dirs[kQ], ndirs = 0;
     for (int i = 1; i < kQ; ++i)
       if (cvec(i, d) == inward) dirs[ndirs++] = i;
@@ -283,7 +290,8 @@ void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
       lo[e] = e < d ? -1 : 0;
       hi[e] = e < d ? n[e] : n[e] - 1;
     }
-    const int t1 = (d + 1) % 3, t2 = (d + 2) % 3;
+    // inner loop along the lower tangential axis (memory order, see above)
+    const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
     int x[3];
     for (int b = lo[t2]; b <= hi[t2]; ++b) {
       x[t2] = b;
@@ -312,7 +320,8 @@ void mark_wall_ghosts(Lattice &lattice, const BoxBoundaries &faces, const bool i
   for (int f = 0; f < 6; ++f) {
     if (!is_global_face[f] || faces.face[f].type == FaceType::kPeriodic) continue;
     const int d = f / 2;
-    const int t1 = (d + 1) % 3, t2 = (d + 2) % 3;
+    // inner loop along the lower tangential axis (memory order, see above)
+    const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
     int x[3];
     x[d] = (f % 2) ? n[d] : -1;
     for (int b = -1; b <= n[t2]; ++b) {
