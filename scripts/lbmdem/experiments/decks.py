@@ -127,6 +127,22 @@ def _sphere_block(diameter: float, rho_s: float, count: int) -> tuple[str, list[
     return block, info
 
 
+def _particles(folder: Path, library: Sequence[LibraryEntry], n_grains: int, max_uses: int, seed: int,
+               sphere_diameter: float | None, rho_s: float, ntry: int
+               ) -> tuple[str, list[dict[str, object]], float, float, int]:
+    """Template block of a deck's particles (library grains, or glass spheres when ``sphere_diameter`` is
+    given): (block, template info, smallest particle mass, mean d_o, constituent spheres in total)."""
+    if sphere_diameter is not None:
+        block, info = _sphere_block(sphere_diameter, rho_s, n_grains)
+        return block, info, float(info[0]["volume"]) * rho_s, float(sphere_diameter), n_grains
+    picks = choose(library, n_grains, max_uses, seed)
+    block, info = _templates_block(folder, library, picks, ntry=ntry)
+    block = block.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
+    m_small = min(float(library[i].template.volume) for i, _ in picks) * rho_s
+    d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
+    return block, info, m_small, d_mean, sum(int(library[i].template.n) * n for i, n in picks)
+
+
 # Per-atom computes named like the multisphere body properties of the flume's
 # body dump, so that plain spheres give a dump that body_series reads unchanged.
 SPHERE_BODY_PROPS = [("cid", "id"), ("ctype", "type"), ("cx", "x y z"), ("cv", "vx vy vz"),
@@ -185,18 +201,8 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     (folder / "post").mkdir(parents=True, exist_ok=True)
     c = contact or Contact()
     spheres = sphere_diameter is not None
-    if spheres:
-        assert sphere_diameter is not None
-        tblock, info = _sphere_block(sphere_diameter, rho_s, n_grains)
-        m_small = float(info[0]["volume"]) * rho_s
-        d_mean = float(sphere_diameter)
-    else:
-        picks = choose(library, n_grains, max_uses, seed)
-        tblock, info = _templates_block(folder, library, picks, ntry=ntry)
-        tblock = tblock.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
-        vols = [float(library[i].template.volume) for i, _ in picks]
-        m_small = min(vols) * rho_s
-        d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
+    tblock, info, m_small, d_mean, _ = _particles(folder, library, n_grains, max_uses, seed, sphere_diameter, rho_s,
+                                                  ntry)
     tc = contact_time(m_small, c.kn)
     if dt is None:
         dt = float(f"{tc / 25:.2g}")
@@ -243,7 +249,7 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
         group_line = "group grains type 1\n"
     else:
         title = "dry multisphere gravel"
-        what = f"{n_grains} grains of {len(picks)} shapes (<= {max_uses} uses each)"
+        what = f"{n_grains} grains of {len(info)} shapes (<= {max_uses} uses each)"
         integr = "fix integr all multisphere"
         dumps = _body_dumps(every)
         final_cols = "id type mol x y z radius"
@@ -435,19 +441,8 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     theta = math.atan(slope)
     gvec = (G * math.sin(theta), 0.0, -G * math.cos(theta))
     spheres = sphere_diameter is not None
-    if spheres:
-        assert sphere_diameter is not None
-        tblock, info = _sphere_block(sphere_diameter, rho_s, n_grains)
-        mass = float(info[0]["volume"]) * rho_s
-        d_mean = float(sphere_diameter)
-        n_spheres_total = n_grains
-    else:
-        picks = choose(library, n_grains, max_uses, seed)
-        mass = min(float(library[i].template.volume) for i, _ in picks) * rho_s
-        d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
-        tblock, info = _templates_block(folder, library, picks, ntry=200000)
-        tblock = tblock.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
-        n_spheres_total = sum(int(library[i].template.n) * n for i, n in picks)
+    tblock, info, mass, d_mean, n_spheres_total = _particles(folder, library, n_grains, max_uses, seed,
+                                                             sphere_diameter, rho_s, 200000)
     if dt is None:
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
