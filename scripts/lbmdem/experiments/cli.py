@@ -228,7 +228,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
     for S in slopes:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
-                       smagorinsky=p["cs"])
+                       smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"))
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
@@ -431,6 +431,8 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="store_true", help="all slopes of the scale")
     p.add_argument("--sk", type=float, help="shrinkage coefficient (default the scale's calibrated 0.70)")
     p.add_argument("--spheres", action="store_true", help="glass-sphere reference flume")
+    p.add_argument("--interpolation", choices=("bouzidi", "simple"),
+                   help="lbm/couple link rule (default the scale's, see scales.py and docs/experiments.md)")
     p.set_defaults(func=cmd_flume)
 
     p = sub.add_parser("orientation", help="orientation PDFs, flights, ascending/descending of a flume run (3.3)")

@@ -322,6 +322,7 @@ class FluidSpec:
     mach: float = 0.1
     smagorinsky: float = 0.1  # Smagorinsky Cs (the paper uses LES; 0 = off)
     shrink: float = 0.0  # Sk
+    interpolation: str = "bouzidi"  # lbm/couple link rule: "bouzidi" (the paper) or "simple" (half-way bounce-back)
     vtk_every: int = 0
     profile_every: int = 0
 
@@ -339,7 +340,8 @@ class FluidSpec:
         return " &\n    ".join(parts)
 
     def couple_fix(self) -> str:
-        return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes"
+        extra = "" if self.interpolation == "bouzidi" else f" interpolation {self.interpolation}"
+        return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes{extra}"
 
 
 def check_lattice(lengths: Sequence[float], dx: float, what: str) -> None:
