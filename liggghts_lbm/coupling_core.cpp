@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 #include "lbm_d3q19.h"
 
@@ -575,9 +576,8 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
     const int i = r.i, ib = kOpposite[i];
     const Body &bd = bodies_[r.body];
     const double r0 = r.r[0], r1 = r.r[1], r2 = r.r[2];
-    const double uw[3] = {bd.vcm[0] + bd.omega[1] * r2 - bd.omega[2] * r1,
-                          bd.vcm[1] + bd.omega[2] * r0 - bd.omega[0] * r2,
-                          bd.vcm[2] + bd.omega[0] * r1 - bd.omega[1] * r0};
+    double uw[3];
+    rigid_velocity_at_arm(bd, r.r, uw);
     const double cu = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
     const double mw = 6.0 * kWeight[i] * rw * cu;
     const std::size_t cf = r.cf;
@@ -642,18 +642,18 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
                                              FluidContext &ctx) {
   // flag with the previous step's particles (the current ones are kept aside),
   // turn the owned ones into kSolid as refill() would have, account nothing
-  std::vector<Sphere> current_spheres(spheres);
-  std::vector<Body> current_bodies(bodies);
-  current_spheres.swap(spheres_);
-  current_bodies.swap(bodies_);
+  std::vector<Sphere> current_spheres = std::move(spheres_);
+  std::vector<Body> current_bodies = std::move(bodies_);
+  spheres_ = spheres;
+  bodies_ = bodies;
   size_for(ctx.lattice);
   build_instances(ctx);
   flag(ctx);
   for (const SolidCell &s : solid_)
     if (owned(n_, s.x, s.y, s.z)) ctx.lattice.node_type(s.c) = kSolid;
   covered_.clear();
-  spheres_.swap(current_spheres);
-  bodies_.swap(current_bodies);
+  spheres_ = std::move(current_spheres);
+  bodies_ = std::move(current_bodies);
 }
 
 void ParticleCoupling::update_geometry(FluidContext &ctx) {

@@ -26,12 +26,17 @@ struct Body {
   double omega[3] = {0, 0, 0};  // 1/dt
 };
 
+// Rigid-body velocity of `b` at lever arm r = x - b.xcm: v_cm + omega x r.
+inline void rigid_velocity_at_arm(const Body &b, const double r[3], double u[3]) {
+  u[0] = b.vcm[0] + b.omega[1] * r[2] - b.omega[2] * r[1];
+  u[1] = b.vcm[1] + b.omega[2] * r[0] - b.omega[0] * r[2];
+  u[2] = b.vcm[2] + b.omega[0] * r[1] - b.omega[1] * r[0];
+}
+
 // Rigid-body velocity of `b` at point x (same frame as b.xcm).
 inline void rigid_velocity(const Body &b, const double x[3], double u[3]) {
-  const double r0 = x[0] - b.xcm[0], r1 = x[1] - b.xcm[1], r2 = x[2] - b.xcm[2];
-  u[0] = b.vcm[0] + b.omega[1] * r2 - b.omega[2] * r1;
-  u[1] = b.vcm[1] + b.omega[2] * r0 - b.omega[0] * r2;
-  u[2] = b.vcm[2] + b.omega[0] * r1 - b.omega[1] * r0;
+  const double r[3] = {x[0] - b.xcm[0], x[1] - b.xcm[1], x[2] - b.xcm[2]};
+  rigid_velocity_at_arm(b, r, u);
 }
 
 // First intersection parameter t in [0, tmax] of the segment p + t d

@@ -36,6 +36,8 @@ constexpr int kAtomRec = 11;  // x[3], radius, index, v[3], omega[3]
 constexpr int kBodyRec = 11;  // tag, xcm[3], vcm[3], omega[3], volume
 constexpr double kRestartMagic = 1280131395.0;  // "LBMC"
 constexpr double kRestartVersion = 1.0;
+constexpr int kRestartSphereRec = 5;  // centre[3], radius, body
+constexpr int kRestartBodyRec = 9;    // xcm[3], vcm[3], omega[3]
 }  // namespace
 
 FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg), hook_(this) {
@@ -444,11 +446,15 @@ void FixLbmCouple::write_restart(FILE *fp) {
   blob.insert(blob.end(), stats_, stats_ + kVectorSize);
   blob.insert(blob.end(), f_prev_.begin(), f_prev_.end());
   blob.insert(blob.end(), f_held_.begin(), f_held_.end());
-  for (const lbm::coupling::Sphere &s : sp)
-    blob.insert(blob.end(), {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body)});
-  for (const lbm::coupling::Body &b : bo)
-    blob.insert(blob.end(), {b.xcm[0], b.xcm[1], b.xcm[2], b.vcm[0], b.vcm[1], b.vcm[2], b.omega[0], b.omega[1],
-                             b.omega[2]});
+  for (const lbm::coupling::Sphere &s : sp) {
+    const double rec[kRestartSphereRec] = {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body)};
+    blob.insert(blob.end(), rec, rec + kRestartSphereRec);
+  }
+  for (const lbm::coupling::Body &b : bo) {
+    const double rec[kRestartBodyRec] = {b.xcm[0], b.xcm[1], b.xcm[2],   b.vcm[0],  b.vcm[1],
+                                         b.vcm[2], b.omega[0], b.omega[1], b.omega[2]};
+    blob.insert(blob.end(), rec, rec + kRestartBodyRec);
+  }
   const int n = static_cast<int>(blob.size() * sizeof(double));
   std::fwrite(&n, sizeof(int), 1, fp);
   std::fwrite(blob.data(), sizeof(double), blob.size(), fp);
@@ -479,7 +485,7 @@ void FixLbmCouple::restart(char *buf) {
     s.centre[2] = r[2];
     s.radius = r[3];
     s.body = static_cast<int>(r[4]);
-    r += 5;
+    r += kRestartSphereRec;
   }
   restart_bodies_.resize(n_bod);
   for (lbm::coupling::Body &b : restart_bodies_) {
@@ -488,7 +494,7 @@ void FixLbmCouple::restart(char *buf) {
       b.vcm[d] = r[3 + d];
       b.omega[d] = r[6 + d];
     }
-    r += 9;
+    r += kRestartBodyRec;
   }
   restore_flags_ = !restart_spheres_.empty();
 }
