@@ -317,6 +317,7 @@ double FixLbmFluid::compute_vector(int n) {
     case 7: return diag_.mean_velocity[0];
     case 8: return diag_.mean_velocity[1];
     case 9: return diag_.mean_velocity[2];
+    case 10: return diag_.max_density_deviation;
     default: return 0.0;
   }
 }

@@ -145,6 +145,8 @@ FluidDiagnostics FluidSolver::diagnostics() const {
   double sums[5] = {0, 0, 0, 0, 0};  // mass, px, py, pz, count
   double max_u2 = 0.0;
   long long max_node = LLONG_MAX;
+  double max_drho = 0.0;
+  long long max_drho_node = LLONG_MAX;
   long long bad = LLONG_MAX;
   const long long gnx = decomp_.global_nodes[0], gny = decomp_.global_nodes[1];
   for (int z = 0; z < L.nz(); ++z)
@@ -170,15 +172,23 @@ FluidDiagnostics FluidSolver::diagnostics() const {
           if (u2 > max_u2) max_u2 = u2;
           max_node = g;
         }
+        const double drho = std::fabs(rho - 1.0);  // lattice rho0 = 1
+        if (drho > max_drho || max_drho_node == LLONG_MAX) {
+          if (drho > max_drho) max_drho = drho;
+          max_drho_node = g;
+        }
       }
   MPI_Comm comm = decomp_.comm;
   double gsums[5];
   MPI_Allreduce(sums, gsums, 5, MPI_DOUBLE, MPI_SUM, comm);
-  double gmax_u2 = 0.0;
-  MPI_Allreduce(&max_u2, &gmax_u2, 1, MPI_DOUBLE, MPI_MAX, comm);
-  long long idx[2] = {bad, max_u2 == gmax_u2 ? max_node : LLONG_MAX};
-  long long gidx[2];
-  MPI_Allreduce(idx, gidx, 2, MPI_LONG_LONG, MPI_MIN, comm);
+  const double local_max[2] = {max_u2, max_drho};
+  double gmax[2] = {0.0, 0.0};
+  MPI_Allreduce(local_max, gmax, 2, MPI_DOUBLE, MPI_MAX, comm);
+  const double gmax_u2 = gmax[0];
+  // ties between ranks: the lowest global index wins (same answer for any rank count)
+  long long idx[3] = {bad, max_u2 == gmax_u2 ? max_node : LLONG_MAX, max_drho == gmax[1] ? max_drho_node : LLONG_MAX};
+  long long gidx[3];
+  MPI_Allreduce(idx, gidx, 3, MPI_LONG_LONG, MPI_MIN, comm);
 
   FluidDiagnostics d;
   const UnitConverter &u = params_.units;
@@ -194,6 +204,8 @@ FluidDiagnostics FluidSolver::diagnostics() const {
   d.fluid_nodes = static_cast<long long>(gsums[4] + 0.5);
   d.nonfinite_node = gidx[0] == LLONG_MAX ? -1 : gidx[0];
   d.max_speed_node = gidx[1] == LLONG_MAX ? -1 : gidx[1];
+  d.max_density_deviation = gmax[1];
+  d.max_density_node = gidx[2] == LLONG_MAX ? -1 : gidx[2];
   return d;
 }
 
@@ -240,7 +252,11 @@ void FluidSolver::check_state() {
     std::ostringstream s;
     s << "max Mach number " << fmt(d.max_mach) << " (speed " << fmt(d.max_speed) << " m/s) at LBM step " << steps_
       << " at " << describe_node(d.max_speed_node) << " exceeds the limit " << fmt(params_.mach_limit)
-      << " (mach_limit); reduce dt_lbm (or u_max ... ma) or the driving force";
+      << " (mach_limit); reduce dt_lbm (or u_max ... ma) or the driving force"
+      << " (largest density deviation |rho/rho0 - 1| = " << fmt(d.max_density_deviation) << " at "
+      << describe_node(d.max_density_node)
+      << "; a deviation of several per cent next to moving particles points to a coupling instability,"
+         " see docs/coupling.md)";
     throw SolverError(s.str());
   }
 }

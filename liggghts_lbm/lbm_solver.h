@@ -57,6 +57,8 @@ struct FluidDiagnostics {
   long long fluid_nodes = 0;
   long long nonfinite_node = -1;     // global linear node index (x fastest) of the first NaN/Inf, -1 if none
   long long max_speed_node = -1;     // global linear node index of the max speed
+  double max_density_deviation = 0.0;  // max |rho / rho0 - 1| over fluid nodes (acoustic/compression noise)
+  long long max_density_node = -1;   // global linear node index of that maximum
 };
 
 class FluidSolver {

@@ -171,7 +171,7 @@ def test_poiseuille_u_max_derived_dt(tmp_path, liggghts_lbm):
     assert np.all(v["node_type"] == 0)
     # (6) the fix vector in thermo: mass, momentum, max speed, Mach, steps, mean velocity
     t = thermo(proc.stdout)
-    assert t.shape[1] == 11
+    assert t.shape[1] == 12
     final = t[-1]
     vol = 2 * DX * H * 2 * DX
     assert final[1] == pytest.approx(1000 * vol, rel=1e-9)  # mass [kg]
@@ -233,6 +233,37 @@ def test_couette_moving_wall(tmp_path, liggghts_lbm):
     run(liggghts_lbm, deck)
     last = read_profile(tmp_path / "prof.txt")[5000]
     assert rel_l2(last[:, 2], U * Y / H) < 1e-3
+
+
+def test_hydrostatic_density_deviation(tmp_path, liggghts_lbm):
+    """f_fl[11] = max |rho/rho0 - 1|: a closed column under a body force
+    settles to the barometric profile rho ~ exp(-g y / cs^2) (lattice units);
+    the thermo value must equal the VTK density field's maximum and the
+    analytic one (mass-conserving normalisation)."""
+    a_lattice = 1e-4
+    dt = 0.025
+    a = a_lattice * DX / dt**2  # SI acceleration giving a_lattice
+    deck = write_deck(
+        tmp_path,
+        "hydro.in",
+        boundary="p f p",
+        box=CHANNEL_BOX,
+        timestep=str(dt),
+        fluid=f"dx {DX} nu {NU} every 1 acceleration 0 {-a} 0 boundary y noslip vtk 4000 out/h double",
+        thermo="4000",
+        run="4000",
+    )
+    proc = run(liggghts_lbm, deck)
+    t = thermo(proc.stdout)
+    dev = t[-1][11]
+    rho = read_vti_global(tmp_path / "out" / "h_4000.pvti")["density"]
+    assert dev == pytest.approx(np.abs(rho / 1000.0 - 1.0).max(), rel=1e-9)
+    yl = np.arange(20) + 0.5
+    prof = np.exp(-3.0 * a_lattice * yl)
+    exact = np.abs(prof / prof.mean() - 1.0).max()
+    print(f"max density deviation {dev:.6e}, barometric {exact:.6e}")
+    assert dev == pytest.approx(exact, rel=0.02)
+    assert t[0][11] == pytest.approx(0.0, abs=1e-14)  # uniform start
 
 
 def test_half_channel_freeslip(tmp_path, liggghts_lbm):
