@@ -8,3 +8,6 @@ target_link_libraries(bench_accuracy PRIVATE lbm_core lbm_warnings)
 # Coupling core on the flume-like scene of issue 3 (serial); see docs/coupling.md.
 add_executable(bench_coupling_core ${CMAKE_CURRENT_SOURCE_DIR}/bench_coupling_core.cpp)
 target_link_libraries(bench_coupling_core PRIVATE lbm_core lbm_warnings)
+# Contact stability of the explicit coupling (glass sphere on a floor); see docs/coupling.md.
+add_executable(bench_contact_stability ${CMAKE_CURRENT_SOURCE_DIR}/bench_contact_stability.cpp)
+target_link_libraries(bench_contact_stability PRIVATE lbm_core lbm_warnings)

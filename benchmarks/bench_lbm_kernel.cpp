@@ -12,8 +12,9 @@
 //   Variants (all variants of a case run interleaved on one lattice, see
 //   run_lbm): trt, trt_les (Smagorinsky C = 0.1), bgk with the 5-population
 //   halo (HaloMode::kInward, what FluidSolver uses for the pure fluid);
-//   trt_all: TRT with the full halo (HaloMode::kAll); *_nt: the same with
-//   streaming (non-temporal) stores for dst (set_streaming_stores(1)).
+//   trt_all: TRT with the full halo (HaloMode::kAll); *_bulk: with the Dellar
+//   (2001) bulk relaxation bulk_tau = 1; *_nt: the same with streaming
+//   (non-temporal) stores for dst (set_streaming_stores(1)).
 //   flume:    240 x 300 x 22, periodic x, Navier-slip y walls (b = 2),
 //             no-slip bottom, free-slip top, body force along x; TRT, TRT+LES.
 //   stream:   bandwidth of (a) STREAM copy and triad on large arrays and
@@ -107,7 +108,8 @@ struct Variant {
   CollisionModel model;
   double les_cs;
   HaloMode halo;
-  int streaming = 0;  // set_streaming_stores() mode for this variant
+  int streaming = 0;     // set_streaming_stores() mode for this variant
+  double bulk_tau = 0.0;  // Dellar (2001) bulk relaxation, 0 = off
 };
 
 struct LbmResult {
@@ -150,6 +152,7 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
     ps[k].model = vs[k].model;
     ps[k].tau = 0.53;
     ps[k].smagorinsky_cs = vs[k].les_cs;
+    ps[k].bulk_tau = vs[k].bulk_tau;
     for (int d = 0; d < 3; ++d) ps[k].force[d] = cs.force[d];
   }
   std::vector<double> t_halo(nv, 0), t_walls(nv, 0), t_kernel(nv, 0);
@@ -354,7 +357,7 @@ int main(int argc, char **argv) {
     else {
       if (g_rank == 0)
         std::fprintf(stderr,
-                     "usage: bench_lbm_kernel [--cases periodic,flume,stream] [--variants trt_all,trt,trt_nt,trt_les,trt_les_nt,bgk,bgk_nt] "
+                     "usage: bench_lbm_kernel [--cases periodic,flume,stream] [--variants trt_all,trt,trt_nt,trt_les,trt_les_nt,bgk,bgk_nt,trt_bulk,trt_les_bulk] "
                      "[--repeats R] [--seconds S] [--size N]\n");
       MPI_Finalize();
       return arg == "--help" ? 0 : 2;
@@ -384,7 +387,9 @@ int main(int argc, char **argv) {
       {"trt_les", CollisionModel::kTRT, 0.1, HaloMode::kInward, 0},
       {"trt_les_nt", CollisionModel::kTRT, 0.1, HaloMode::kInward, 1},
       {"bgk", CollisionModel::kBGK, 0.0, HaloMode::kInward, 0},
-      {"bgk_nt", CollisionModel::kBGK, 0.0, HaloMode::kInward, 1}};
+      {"bgk_nt", CollisionModel::kBGK, 0.0, HaloMode::kInward, 1},
+      {"trt_bulk", CollisionModel::kTRT, 0.0, HaloMode::kInward, 0, 1.0},
+      {"trt_les_bulk", CollisionModel::kTRT, 0.1, HaloMode::kInward, 0, 1.0}};
 
   if (g_rank == 0)
     std::printf("%-18s %-10s %5s %9s %9s %9s %9s %7s %6s %6s\n", "case", "variant", "ranks", "MLUPS", "min", "max",

@@ -41,6 +41,7 @@ struct KernelConsts {
   double les_c = 0.0;  // 18 Cs^2
   double force[3] = {0.0, 0.0, 0.0};
   double cF[kQ] = {};  // c_i . F
+  double om_b = 0.0;   // bulk relaxation rate 1/bulk_tau (BULK kernels only)
 };
 
 struct alignas(64) RowBuffers {
@@ -52,6 +53,7 @@ struct alignas(64) RowBuffers {
   alignas(64) double uf[kChunk];   // u . F (forcing only)
   alignas(64) double omp[kChunk];  // omega+ (LES only)
   alignas(64) double omm[kChunk];  // omega- (LES only)
+  alignas(64) double bulk[kChunk];  // trace correction B (BULK only), see bulk_terms()
 };
 
 // Staging rows for streaming (non-temporal) stores, see nt_store_row().
@@ -133,7 +135,7 @@ inline double cdot(double ux, double uy, double uz) {
 }
 
 // Pass 1: pulled moments of one chunk.
-template <bool LES, bool FORCE, bool BGK>
+template <bool LES, bool FORCE, bool BGK, bool BULK>
 inline void pass_moments(const double *const *s, int n, RowBuffers &b, const KernelConsts &k) {
   const double *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const double *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
@@ -148,6 +150,7 @@ inline void pass_moments(const double *const *s, int n, RowBuffers &b, const Ker
   double *__restrict busq = b.usq;
   double *__restrict buf = b.uf;
   double *__restrict bomp = b.omp;
+  double *__restrict bbulk = b.bulk;
   const double hfx = 0.5 * k.force[0], hfy = 0.5 * k.force[1], hfz = 0.5 * k.force[2];
   const double fx = k.force[0], fy = k.force[1], fz = k.force[2];
 #pragma GCC ivdep
@@ -171,8 +174,18 @@ inline void pass_moments(const double *const *s, int n, RowBuffers &b, const Ker
     bux[x] = ux;
     buy[x] = uy;
     buz[x] = uz;
-    busq[x] = ux * ux + uy * uy + uz * uz;
+    const double u2 = ux * ux + uy * uy + uz * uz;
+    busq[x] = u2;
     if constexpr (FORCE) buf[x] = ux * fx + uy * fy + uz * fz;
+    if constexpr (BULK) {
+      // trace of the non-equilibrium momentum flux, sum |c|^2 f - rho (|u|^2 + 3 cs^2),
+      // plus u.F: the trace of Guo's second-order source (its half-force part)
+      const double c2f = (((f1 + f2) + (f3 + f4)) + (f5 + f6)) +
+                         2.0 * ((((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18)));
+      double tr = c2f - r * (u2 + 1.0);
+      if constexpr (FORCE) tr += ux * fx + uy * fy + uz * fz;
+      bbulk[x] = tr;
+    }
     if constexpr (LES) {
       // Non-equilibrium momentum flux Pi^neq = sum_i c_i c_i f_i - rho (u u + cs^2 I).
       const double rux = r * ux, ruy = r * uy, ruz = r * uz, rcs2 = r * kCs2;
@@ -215,8 +228,24 @@ inline void les_rates(int n, RowBuffers &b, const KernelConsts &k) {
   }
 }
 
+// Bulk-viscosity correction (Dellar 2001): after the TRT/BGK collision the
+// trace T of the non-equilibrium momentum flux (with Guo's source) must decay
+// with omega_b instead of omega+. Adding
+//   Delta f_i = (omega+ - omega_b) (3/2) w_i (|c_i|^2 - 1) T
+// does it: it carries no mass or momentum, an isotropic second moment
+// (omega+ - omega_b) T I / 3, and is zero for the 6 axis directions, so only
+// the rest and the 12 diagonal populations change. Leaves B = (3/2)(omega+ - omega_b) T.
+template <bool LES>
+inline void bulk_terms(int n, RowBuffers &b, const KernelConsts &k) {
+  double *__restrict t = b.bulk;
+  const double *__restrict bomp = b.omp;
+  const double om_c = k.om_p, om_b = k.om_b;
+#pragma GCC ivdep
+  for (int x = 0; x < n; ++x) t[x] *= 1.5 * ((LES ? bomp[x] : om_c) - om_b);
+}
+
 // Pass 2, rest population.
-template <bool LES, bool FORCE>
+template <bool LES, bool FORCE, bool BULK>
 inline void pass_rest(const double *const *s, double *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
   // Rest weight chosen so that the weights sum to exactly 1 in binary:
   // fl(1/3) + 6 fl(1/18) + 12 fl(1/36) = 1 - 5.6e-17, which would make the
@@ -229,6 +258,7 @@ inline void pass_rest(const double *const *s, double *const *d, int n, const Row
   const double *__restrict usq = b.usq;
   const double *__restrict uf = b.uf;
   const double *__restrict bomp = b.omp;
+  const double *__restrict bbulk = b.bulk;
   const double om_c = k.om_p;
   const double src_c = (1.0 - 0.5 * k.om_p) * w * -3.0;
 #pragma GCC ivdep
@@ -236,6 +266,7 @@ inline void pass_rest(const double *const *s, double *const *d, int n, const Row
     const double f = s0[x];
     const double op = LES ? bomp[x] : om_c;
     double out = f - op * (f - w * rho[x] * (1.0 - 1.5 * usq[x]));
+    if constexpr (BULK) out -= w * bbulk[x];  // |c_0|^2 - 1 = -1
     if constexpr (FORCE) {
       if constexpr (LES) {
         out += (1.0 - 0.5 * op) * w * -3.0 * uf[x];
@@ -248,7 +279,7 @@ inline void pass_rest(const double *const *s, double *const *d, int n, const Row
 }
 
 // Pass 2, opposite pair (I, I+1), I odd.
-template <int I, bool LES, bool FORCE>
+template <int I, bool LES, bool FORCE, bool BULK>
 inline void pass_pair(const double *const *s, double *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
   constexpr int O = kOpposite[I];
   static_assert(O == I + 1, "pairs are (odd, odd + 1)");
@@ -266,6 +297,9 @@ inline void pass_pair(const double *const *s, double *const *d, int n, const Row
   const double *__restrict uf = b.uf;
   const double *__restrict bomp = b.omp;
   const double *__restrict bomm = b.omm;
+  const double *__restrict bbulk = b.bulk;
+  // the bulk correction is w_i (|c_i|^2 - 1) B: zero on the axes, +w B on the diagonals
+  constexpr bool kDiagonal = (CX != 0) + (CY != 0) + (CZ != 0) == 2;
   const double omp_c = k.om_p, omm_c = k.om_m;
   const double cf = k.cF[I];
   const double w9cf = 9.0 * w * cf, w3 = 3.0 * w;
@@ -287,19 +321,31 @@ inline void pass_pair(const double *const *s, double *const *d, int n, const Row
       // each with its own (1 - omega/2) prefactor.
       const double sp = (LES ? (1.0 - 0.5 * op) : sp_c) * (w9cf * cu - w3 * uf[x]);
       const double sm = LES ? (1.0 - 0.5 * om) * w3 * cf : sm_c;
-      di[x] = fi - dp - dm + sp + sm;
-      dO[x] = fo - dp + dm + sp - sm;
+      if constexpr (BULK && kDiagonal) {
+        const double bw = w * bbulk[x];
+        di[x] = fi - dp - dm + sp + sm + bw;
+        dO[x] = fo - dp + dm + sp - sm + bw;
+      } else {
+        di[x] = fi - dp - dm + sp + sm;
+        dO[x] = fo - dp + dm + sp - sm;
+      }
     } else {
-      di[x] = fi - dp - dm;
-      dO[x] = fo - dp + dm;
+      if constexpr (BULK && kDiagonal) {
+        const double bw = w * bbulk[x];
+        di[x] = fi - dp - dm + bw;
+        dO[x] = fo - dp + dm + bw;
+      } else {
+        di[x] = fi - dp - dm;
+        dO[x] = fo - dp + dm;
+      }
     }
   }
 }
 
-template <bool LES, bool FORCE, int... P>
+template <bool LES, bool FORCE, bool BULK, int... P>
 inline void pass_all_pairs(const double *const *s, double *const *d, int n, const RowBuffers &b,
                            const KernelConsts &k, std::integer_sequence<int, P...>) {
-  (pass_pair<2 * P + 1, LES, FORCE>(s, d, n, b, k), ...);
+  (pass_pair<2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
 }
 
 // Collision of one opposite pair (I, I+1) from values in registers; the
@@ -431,7 +477,7 @@ long long find_nonfinite(const Lattice &lat, const KernelConsts &k) {
   return -1;
 }
 
-template <bool LES, bool FORCE, bool BGK>
+template <bool LES, bool FORCE, bool BGK, bool BULK>
 void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
   const int nx = lat.nx(), ny = lat.ny(), nz = lat.nz();
   const std::size_t N = lat.cell_count();
@@ -474,12 +520,12 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
         }
 #ifndef LBM_TWO_PASS
 #ifdef LBM_FUSED_FORCE
-        constexpr bool kFused = !LES;
+        constexpr bool kFused = !LES && !BULK;
 #else
         // Fused only without body force: with the Guo terms the fused loop
         // ran 8 % slower than the two passes (register pressure; interleaved
         // A/B on the flume, docs/performance.md), without it 8 % faster.
-        constexpr bool kFused = !LES && !FORCE;
+        constexpr bool kFused = !LES && !FORCE && !BULK;
 #endif
         if constexpr (kFused) {
           if (diag)
@@ -489,10 +535,11 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
         } else
 #endif
         {
-          pass_moments<LES, FORCE, BGK>(s, n, b, k);
+          pass_moments<LES, FORCE, BGK, BULK>(s, n, b, k);
           if constexpr (LES) les_rates<BGK>(n, b, k);
-          pass_rest<LES, FORCE>(s, d, n, b, k);
-          pass_all_pairs<LES, FORCE>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+          if constexpr (BULK) bulk_terms<LES>(n, b, k);
+          pass_rest<LES, FORCE, BULK>(s, d, n, b, k);
+          pass_all_pairs<LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
         }
         if (nt)
           for (int i = 0; i < kQ; ++i) nt_store_row(dst + static_cast<std::size_t>(i) * N + base + x, stage.f[i], n);
@@ -554,12 +601,15 @@ KernelConsts make_consts(const CollisionParams &p) {
   if (!(p.tau > 0.5)) throw std::invalid_argument("lbm::stream_collide: tau must be > 1/2");
   if (p.model == CollisionModel::kTRT && !(p.magic > 0.0))
     throw std::invalid_argument("lbm::stream_collide: TRT magic parameter must be > 0");
+  if (p.bulk_tau != 0.0 && !(p.bulk_tau > 0.5))
+    throw std::invalid_argument("lbm::stream_collide: bulk_tau must be 0 (off) or > 1/2");
   KernelConsts k;
   k.tau0 = p.tau;
   k.lambda = p.magic;
   k.om_p = 1.0 / p.tau;
   k.om_m = (p.model == CollisionModel::kBGK) ? k.om_p : trt_omega_minus(p.tau, p.magic);
   k.les_c = 18.0 * p.smagorinsky_cs * p.smagorinsky_cs;
+  k.om_b = p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0;
   for (int d = 0; d < 3; ++d) k.force[d] = p.force[d];
   for (int i = 0; i < kQ; ++i) k.cF[i] = kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2];
   return k;
@@ -569,15 +619,20 @@ void dispatch(Lattice &lattice, const CollisionParams &params, StepDiagnostics *
   const KernelConsts k = make_consts(params);
   const bool force = params.force[0] != 0.0 || params.force[1] != 0.0 || params.force[2] != 0.0;
   const bool bgk = params.model == CollisionModel::kBGK;
-  static const KernelFn table[2][2][2] = {
-      {{run_kernel<false, false, false>, run_kernel<false, false, true>},
-       {run_kernel<false, true, false>, run_kernel<false, true, true>}},
-      {{run_kernel<true, false, false>, run_kernel<true, false, true>},
-       {run_kernel<true, true, false>, run_kernel<true, true, true>}},
+  const bool bulk = params.bulk_tau > 0.0;
+  static const KernelFn table[2][2][2][2] = {
+      {{{run_kernel<false, false, false, false>, run_kernel<false, false, false, true>},
+        {run_kernel<false, false, true, false>, run_kernel<false, false, true, true>}},
+       {{run_kernel<false, true, false, false>, run_kernel<false, true, false, true>},
+        {run_kernel<false, true, true, false>, run_kernel<false, true, true, true>}}},
+      {{{run_kernel<true, false, false, false>, run_kernel<true, false, false, true>},
+        {run_kernel<true, false, true, false>, run_kernel<true, false, true, true>}},
+       {{run_kernel<true, true, false, false>, run_kernel<true, true, false, true>},
+        {run_kernel<true, true, true, false>, run_kernel<true, true, true, true>}}},
   };
   // BGK only changes the LES path (omega- per node); with LES off BGK is TRT
   // with omega- = omega+, same instantiation.
-  table[les ? 1 : 0][force ? 1 : 0][(les && bgk) ? 1 : 0](lattice, k, diag);
+  table[les ? 1 : 0][force ? 1 : 0][(les && bgk) ? 1 : 0][bulk ? 1 : 0](lattice, k, diag);
 }
 
 }  // namespace

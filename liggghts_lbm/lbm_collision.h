@@ -15,7 +15,18 @@ struct CollisionParams {
                                    // half-way bounce-back walls exactly mid-link for Poiseuille
   double smagorinsky_cs = 0.0;     // Smagorinsky constant; 0 disables LES (and its cost)
   double force[3] = {0.0, 0.0, 0.0};  // body force density (lattice units), Guo et al. (2002)
+  // Bulk relaxation time: 0 = off (TRT/BGK relax the trace of the momentum
+  // flux with the shear rate: bulk viscosity (2/3) nu); > 1/2: the trace of
+  // the non-equilibrium momentum flux relaxes with 1/bulk_tau, kinematic bulk
+  // viscosity (2/9)(bulk_tau - 1/2) (Dellar 2001, Phys. Rev. E 64, 031203),
+  // which damps sound waves without changing incompressible flow.
+  double bulk_tau = 0.0;
 };
+
+// Kinematic bulk viscosity zeta/rho (lattice units) <-> bulk relaxation time
+// of the trace correction (Dellar 2001, eq. for D3Q19, cs^2 = 1/3).
+inline double bulk_tau_from_viscosity(double nu_bulk) { return 0.5 + 4.5 * nu_bulk; }
+inline double bulk_viscosity_from_tau(double bulk_tau) { return (bulk_tau - 0.5) / 4.5; }
 
 // Step diagnostics gathered on the fly by the kernel (owned fluid nodes only).
 struct StepDiagnostics {

@@ -14,7 +14,7 @@ namespace {
 
 const char *const kFaceNames[6] = {"xlo", "xhi", "ylo", "yhi", "zlo", "zhi"};
 const char *const kAllowedKeywords =
-    "dx, nu, rho, dt_lbm, u_max, every, collision, magic, Cs, acceleration, gravity_from, boundary, "
+    "dx, nu, rho, dt_lbm, u_max, every, collision, magic, Cs, bulk_viscosity, acceleration, gravity_from, boundary, "
     "init_velocity, vtk, profile, check_every, mach_limit";
 
 [[noreturn]] void fail(const std::string &msg) { throw ConfigError("Fix lbm/fluid: " + msg); }
@@ -213,6 +213,8 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
       c.smagorinsky_cs = to_double(kw, a.value(kw, what), what);
       if (c.smagorinsky_cs < 0.0 || c.smagorinsky_cs > 1.0)
         fail("keyword 'Cs' expects a Smagorinsky constant in [0, 1] (0 = LES off), got " + fmt(c.smagorinsky_cs));
+    } else if (kw == "bulk_viscosity") {
+      c.bulk_viscosity = positive(a, kw, "m^2/s");
     } else if (kw == "acceleration") {
       vector3(a, kw, "m/s^2", c.acceleration);
       c.acceleration_given = true;
@@ -313,6 +315,10 @@ DerivedParameters derive_parameters(const FluidConfig &c, double dem_dt) {
   d.collision.tau = d.tau;
   d.collision.magic = c.magic;
   d.collision.smagorinsky_cs = c.smagorinsky_cs;
+  if (c.bulk_viscosity > 0.0) {
+    // Dellar (2001): the trace of the momentum flux relaxes with 1/bulk_tau
+    d.collision.bulk_tau = bulk_tau_from_viscosity(d.units.viscosity_to_lattice(c.bulk_viscosity));
+  }
   return d;
 }
 
@@ -390,6 +396,11 @@ std::string describe(const FluidConfig &c, const DerivedParameters &d, const Box
   s << "  tau = " << fmt(d.tau) << ", lattice viscosity = " << fmt(d.nu_lattice);
   if (c.model == CollisionModel::kTRT) s << ", magic = " << fmt(c.magic);
   s << ", Smagorinsky Cs = " << fmt(c.smagorinsky_cs) << (c.smagorinsky_cs > 0 ? "" : " (LES off)") << "\n";
+  if (d.collision.bulk_tau > 0.0)
+    s << "  bulk viscosity = " << fmt(c.bulk_viscosity) << " m^2/s (" << fmt(c.bulk_viscosity / c.nu)
+      << " x nu), bulk_tau = " << fmt(d.collision.bulk_tau) << " (Dellar 2001 trace relaxation)\n";
+  else
+    s << "  bulk viscosity = (2/3) nu (the collision's own; keyword bulk_viscosity damps sound waves)\n";
   if (d.expected_mach >= 0.0)
     s << "  expected Mach = " << fmt(d.expected_mach) << " (u_max = " << fmt(c.u_max)
       << " m/s -> lattice velocity " << fmt(d.units.velocity_to_lattice(c.u_max)) << ")\n";

@@ -51,6 +51,7 @@ struct FluidConfig {
   CollisionModel model = CollisionModel::kTRT;
   double magic = 3.0 / 16.0;
   double smagorinsky_cs = 0.0;
+  double bulk_viscosity = 0.0;  // kinematic bulk viscosity [m^2/s]; 0 = the collision's own, (2/3) nu
   // body force
   bool acceleration_given = false;
   double acceleration[3] = {0, 0, 0};  // [m/s^2]

@@ -128,6 +128,16 @@ TEST(FluidConfig, ParseErrorsNameKeywordAndRange) {
   EXPECT_TRUE(contains(parse_error("dx 1"), "keyword 'nu' (kinematic viscosity [m^2/s]) is required"));
   EXPECT_TRUE(contains(parse_error("dx 1 nu 1 collision bgk magic 0.25"), "'magic' only applies to 'collision trt'"));
   EXPECT_TRUE(contains(parse_error("dx 1 nu 1 vtk 10"), "keyword 'vtk' expects a file prefix"));
+  EXPECT_TRUE(contains(parse_error("dx 1 nu 1 bulk_viscosity 0"), "keyword 'bulk_viscosity' expects a number > 0 [m^2/s]"));
+}
+
+TEST(FluidConfig, BulkViscosityGivesBulkTau) {
+  // dx 0.5 mm, dt_lbm 3.6e-5 s: nu_b = dx^2 / (9 dt) is (2/9)(bulk_tau - 1/2) = 1/9 in lattice units -> bulk_tau = 1
+  const double nu_b = 0.0005 * 0.0005 / (9.0 * 3.6e-5);
+  const FluidConfig c = parse("dx 0.0005 nu 1e-6 Cs 0.17 dt_lbm 3.6e-5 bulk_viscosity " + std::to_string(nu_b));
+  const DerivedParameters d = derive_parameters(c, 1.8e-5);
+  EXPECT_NEAR(d.collision.bulk_tau, 1.0, 1e-3);  // std::to_string keeps 6 decimals of nu_b
+  EXPECT_DOUBLE_EQ(derive_parameters(parse("dx 0.0005 nu 1e-6 Cs 0.17 dt_lbm 3.6e-5"), 1.8e-5).collision.bulk_tau, 0.0);
 }
 
 TEST(FluidConfig, DeriveFromDtLbm) {

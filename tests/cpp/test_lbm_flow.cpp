@@ -249,3 +249,87 @@ TEST(LbmDiagnostics, ReportsFirstNonFiniteCell) {
   EXPECT_NEAR(d.mass, 8 * 6 * 5, 1e-12);
   EXPECT_NEAR(d.max_speed, 0.0, 1e-15);
 }
+
+// --- bulk viscosity (Dellar 2001) ------------------------------------------
+
+namespace {
+
+// Standing sound wave rho = 1 + eps cos(k x), u = 0 in an N x 2 x 2 periodic
+// box; returns the decay rate of its acoustic energy sum cs^2 (rho - 1)^2 + u^2
+// (potential <-> kinetic exchange leaves it constant up to the damping) / 2.
+double sound_decay_rate(const CollisionParams &p, int N, int t1, int t2) {
+  Sim s(N, 2, 2, periodic_box(), p);
+  const double k = 2.0 * M_PI / N;
+  const double zero[3] = {0, 0, 0};
+  for (int z = 0; z < 2; ++z)
+    for (int y = 0; y < 2; ++y)
+      for (int x = 0; x < N; ++x) s.lat.set_equilibrium(s.lat.cell(x, y, z), 1.0 + 1e-4 * std::cos(k * (x + 0.5)), zero);
+  auto energy = [&]() {
+    double e = 0;
+    for (int x = 0; x < N; ++x) {
+      double rho, u[3];
+      s.lat.moments(s.lat.cell(x, 0, 0), p.force, rho, u);
+      e += kCs2 * (rho - 1.0) * (rho - 1.0) + u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+    }
+    return e;
+  };
+  // sample at whole acoustic periods so that the dispersive energy exchange cancels
+  const double period = 2.0 * M_PI / (k * std::sqrt(kCs2));
+  const int a = static_cast<int>(std::lround(std::round(t1 / period) * period));
+  const int b = static_cast<int>(std::lround(std::round(t2 / period) * period));
+  s.steps(a);
+  const double e1 = energy();
+  s.steps(b - a);
+  const double e2 = energy();
+  return -std::log(e2 / e1) / (2.0 * (b - a));
+}
+
+}  // namespace
+
+TEST(LbmBulkViscosity, SoundDampingMatchesShearPlusBulkViscosity) {
+  // sound attenuation Gamma = k^2/2 (4/3 nu + nu_b) (Landau-Lifshitz; Dellar 2001);
+  // TRT/BGK alone have nu_b = 2/3 nu, i.e. Gamma = nu k^2
+  const int N = 32;
+  const double k2 = std::pow(2.0 * M_PI / N, 2);
+  for (double tau : {0.6, 0.8}) {
+    for (double bulk_tau : {0.0, 1.0, 1.5}) {
+      CollisionParams p;
+      p.tau = tau;
+      p.bulk_tau = bulk_tau;
+      const double nu = (tau - 0.5) / 3.0;
+      const double nu_b = bulk_tau > 0 ? bulk_viscosity_from_tau(bulk_tau) : 2.0 / 3.0 * nu;
+      const double expect = 0.5 * k2 * (4.0 / 3.0 * nu + nu_b);
+      const double rate = sound_decay_rate(p, N, 40, 400);
+      std::printf("[ bulk ] tau=%.2f bulk_tau=%.2f: sound decay %.6e, k^2/2 (4/3 nu + nu_b) %.6e, rel err %.2e\n", tau,
+                  bulk_tau, rate, expect, rate / expect - 1.0);
+      EXPECT_NEAR(rate / expect, 1.0, 0.02);
+    }
+  }
+}
+
+TEST(LbmBulkViscosity, ShearDecayUnchangedAndMassMomentumConserved) {
+  // a divergence-free Taylor-Green vortex does not see the bulk viscosity
+  CollisionParams p;
+  p.tau = 0.6;
+  const double r0 = tg_decay_rate(p, 32, 50, 450);
+  p.bulk_tau = 1.5;
+  const double r1 = tg_decay_rate(p, 32, 50, 450);
+  std::printf("[ bulk ] Taylor-Green decay: TRT %.8e, with bulk_tau 1.5 %.8e (rel diff %.2e)\n", r0, r1, r1 / r0 - 1);
+  EXPECT_NEAR(r1 / r0, 1.0, 1e-4);
+  // mass and momentum of a random state with a body force, LES and bulk
+  p.smagorinsky_cs = 0.17;
+  p.force[0] = 1e-6;
+  Sim s(12, 12, 12, periodic_box(), p);
+  randomise(s, 7, 0.02);
+  StepDiagnostics d0, d1;
+  s.step(&d0);
+  s.steps(998);
+  s.step(&d1);
+  EXPECT_NEAR(d1.mass, d0.mass, 1e-11 * d0.mass);
+  // the force adds 1e-6 per node and step: momentum after 999 more steps
+  const double cells = 12.0 * 12 * 12;
+  EXPECT_NEAR(d1.momentum[0] - d0.momentum[0], 999 * 1e-6 * cells, 1e-9);
+  EXPECT_NEAR(d1.momentum[1], d0.momentum[1], 1e-11);
+  EXPECT_NEAR(d1.momentum[2], d0.momentum[2], 1e-11);
+  EXPECT_EQ(d1.nonfinite_cell, -1);
+}

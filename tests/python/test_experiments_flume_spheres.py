@@ -5,6 +5,7 @@ liggghts_lbm and the flume analysis reads it."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 
 import numpy as np
@@ -14,7 +15,7 @@ from lbmdem.experiments import decks, pipelines
 
 
 def sphere_flume(tmp_path, sim_time=0.004):
-    fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5)
+    fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5, bulk_tau=1.0)
     return decks.flume_deck(tmp_path / "sp", [], fl, 0.05, n_grains=6, L=0.03, W=0.011, H=0.05, sim_time=sim_time,
                             sphere_diameter=4e-3, rho_s=2500.0, dump_body_every_s=0.001)
 
@@ -35,6 +36,9 @@ def test_sphere_flume_runs_and_is_analysed(tmp_path, liggghts_lbm):
     r = subprocess.run([str(liggghts_lbm), "-in", d.input.name, "-log", "log.liggghts"], cwd=d.folder,
                        capture_output=True, text=True, errors="replace", timeout=300)
     assert r.returncode == 0, r.stdout[-3000:]
+    # the deck's bulk_viscosity (from FluidSpec.dt_lbm) gives the fix's dt_lbm bulk_tau = 1
+    m = re.search(r"bulk_tau = ([0-9.eE+-]+)", r.stdout)
+    assert m and float(m.group(1)) == pytest.approx(1.0, abs=1e-5)
     s = pipelines.body_series(d)
     assert s["x"].shape[1] == 6 and len(s["t"]) >= 3
     assert np.allclose(s["quat"][..., 0], 1.0)  # spheres: identity orientation

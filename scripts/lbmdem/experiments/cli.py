@@ -228,7 +228,8 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
     for S in slopes:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
-                       smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"))
+                       smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
+                       bulk_tau=p.get("bulk_tau", 0.0) if args.bulk_tau is None else args.bulk_tau)
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
@@ -433,6 +434,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--spheres", action="store_true", help="glass-sphere reference flume")
     p.add_argument("--interpolation", choices=("bouzidi", "simple"),
                    help="lbm/couple link rule (default the scale's, see scales.py and docs/experiments.md)")
+    p.add_argument("--bulk-tau", type=float,
+                   help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's 1.0, 0 = off); "
+                        "damps the sound waves behind the contact instability of light grains (docs/coupling.md)")
     p.set_defaults(func=cmd_flume)
 
     p = sub.add_parser("orientation", help="orientation PDFs, flights, ascending/descending of a flume run (3.3)")

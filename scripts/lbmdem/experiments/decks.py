@@ -323,14 +323,31 @@ class FluidSpec:
     smagorinsky: float = 0.1  # Smagorinsky Cs (the paper uses LES; 0 = off)
     shrink: float = 0.0  # Sk
     interpolation: str = "bouzidi"  # lbm/couple link rule: "bouzidi" (the paper) or "simple" (half-way bounce-back)
+    # bulk relaxation time (lattice units) of Dellar (2001); 0 = the collision's own bulk viscosity (2/3) nu.
+    # 1.0 damps the sound waves that otherwise feed the contact instability of light particles (docs/coupling.md)
+    bulk_tau: float = 0.0
     vtk_every: int = 0
     profile_every: int = 0
 
-    def fluid_fix(self, boundaries: str, gravity: str = "") -> str:
+    def dt_lbm(self, dem_dt: float) -> float:
+        """dt_lbm as fix lbm/fluid derives it from ``u_max ... ma``: the largest whole number of DEM steps
+        not above the target (docs/fix_lbm_fluid.md, "Time step and sub-cycling")."""
+        target = self.mach * (1.0 / 3.0) ** 0.5 * self.dx / self.u_max
+        return max(int(math.floor(target / dem_dt * (1.0 + 1e-12))), 1) * dem_dt
+
+    def bulk_viscosity(self, dem_dt: float) -> float:
+        """Kinematic bulk viscosity [m^2/s] that gives ``bulk_tau``: nu_b = (2/9)(bulk_tau - 1/2) dx^2 / dt_lbm."""
+        return 2.0 / 9.0 * (self.bulk_tau - 0.5) * self.dx**2 / self.dt_lbm(dem_dt)
+
+    def fluid_fix(self, boundaries: str, gravity: str = "", dem_dt: float | None = None) -> str:
         parts = [f"fix lbm all lbm/fluid dx {self.dx:g} nu {self.nu:g} rho {self.rho:g}",
                  f"u_max {self.u_max:g} ma {self.mach:g}", boundaries]
         if self.smagorinsky > 0:
             parts.append(f"Cs {self.smagorinsky:g}")
+        if self.bulk_tau > 0:
+            if dem_dt is None:
+                raise ValueError("FluidSpec.fluid_fix: bulk_tau needs the DEM time step (dem_dt)")
+            parts.append(f"bulk_viscosity {self.bulk_viscosity(dem_dt):.6g}")
         if gravity:
             parts.append(gravity)
         if self.vtk_every:
@@ -472,8 +489,7 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     integrate = "fix integr all nve/sphere" if spheres else "fix integr all multisphere"
     fl = FluidSpec(**{**asdict(fluid)})
     if not fl.profile_every:  # in LBM steps: about every 0.1 s
-        dt_lbm = fl.mach * fl.dx / (fl.u_max * 3**0.5)
-        fl.profile_every = max(int(round(0.1 / max(dt_lbm, dt))), 1)
+        fl.profile_every = max(int(round(0.1 / fl.dt_lbm(dt))), 1)
     what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
@@ -484,7 +500,7 @@ fix floor all wall/gran model hooke/stiffness tangential history primitive type 
 fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 zplane {H:g} absolute_damping on
 
 {fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
-              "gravity_from grav downslope x")}
+              "gravity_from grav downslope x", dem_dt=dt)}
 
 {tblock}
 region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box

@@ -19,7 +19,8 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
                      "sk_values": (0.0, 0.3, 0.55, 0.7, 0.8), "sk_grains": 480, "sim_time": 0.8, "u_max": 0.45},
         "flume": {"n_grains": 1000, "L": 0.12, "W": 10.5e-3, "H": 0.15, "dx": 0.5e-3, "sim_time": 40.0,
                   "t_average_from": 10.0, "max_uses": 2, "sk": 0.70, "slopes": (0.03, 0.035, 0.04, 0.045, 0.05, 0.06),
-                  "u_max": 0.5, "mach": 0.15, "cs": 0.17, "sphere_diameter": 4.0e-3, "sphere_rho": 2500.0},
+                  "u_max": 0.5, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "sphere_diameter": 4.0e-3,
+                  "sphere_rho": 2500.0},
     },
     "medium": {  # repose only: a pile ~5 grains high (500 grains), ~40 min on one core
         "repose": {"n_grains": 500, "table_radius": 0.03, "max_uses": 3, "pour_time": 5.0, "settle_time": 1.0,
@@ -33,7 +34,8 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
                      "sk_values": (0.0, 0.35, 0.7), "sk_grains": 3, "sim_time": 0.18, "u_max": 0.45},
         "flume": {"n_grains": 120, "L": 0.042, "W": 10.5e-3, "H": 0.06, "dx": 0.5e-3, "sim_time": 2.0,
                   "t_average_from": 1.0, "max_uses": 2, "sk": 0.70, "slopes": (0.06, 0.08, 0.10),
-                  "u_max": 1.0, "mach": 0.15, "cs": 0.17, "sphere_diameter": 4.0e-3, "sphere_rho": 2500.0},
+                  "u_max": 1.0, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "sphere_diameter": 4.0e-3,
+                  "sphere_rho": 2500.0},
     },
 }
 
