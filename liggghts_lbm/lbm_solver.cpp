@@ -255,8 +255,13 @@ void FluidSolver::check_state() {
       << " (mach_limit); reduce dt_lbm (or u_max ... ma) or the driving force"
       << " (largest density deviation |rho/rho0 - 1| = " << fmt(d.max_density_deviation) << " at "
       << describe_node(d.max_density_node)
-      << "; a deviation of several per cent next to moving particles points to a coupling instability,"
-         " see docs/coupling.md)";
+      << "; a deviation of several per cent next to moving particles points to a coupling instability";
+    if (collision_.bulk_tau == 0.0) {
+      const UnitConverter &u = params_.units;
+      s << " fed by undamped sound waves: add 'bulk_viscosity " << fmt(u.dx() * u.dx() / (9.0 * u.dt()))
+        << "' (m^2/s, = dx^2 / (9 dt_lbm), bulk_tau 1)";
+    }
+    s << ", see docs/coupling.md, \"Contact instability\")";
     throw SolverError(s.str());
   }
 }

@@ -422,6 +422,9 @@ GUARDS = {
     "mach_target": (dict(fluid=f"{BASE} u_max 0.1 ma 0.5"), "keyword 'u_max ma' expects a Mach number in (0, 0.3], got 0.5"),
     "mach_runtime": (dict(fluid=f"{BASE} every 1 acceleration 5e-2 0 0 boundary y noslip check_every 10"),
                      "max Mach number 1.0284052 (speed 0.011875 m/s) at LBM step 10 at node (i, j, k) = (0, 9, 0)"),
+    "mach_runtime_names_density_and_bulk_hint": (
+        dict(fluid=f"{BASE} every 1 acceleration 5e-2 0 0 boundary y noslip check_every 10"),
+        "add 'bulk_viscosity 1.1111111e-06' (m^2/s, = dx^2 / (9 dt_lbm), bulk_tau 1)"),
     "nan_blowup": (dict(boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
                         fluid=f"{BASE} every 1 acceleration 1 0 1 check_every 500", run="500"),
                    "NaN/Inf in the fluid at LBM step 500 at node (i, j, k) = (0, 0, 0) at (0.00025, 0.00025, 0.00025) m"),
