@@ -161,11 +161,18 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
         for dx, sk in combos:
             for e in grains:
                 folder = out / study / f"dx{dx * 1e3:g}mm_sk{sk:g}" / e.name
-                fl = FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"])
+                fl = FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"],
+                               bulk_tau=_bulk_tau(args, p))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
     print(f"wrote {len(decks)} settling decks under {out}")
     return decks
+
+
+def _bulk_tau(args: argparse.Namespace, p: dict) -> float:
+    """--bulk-tau if given (also absent in the pipeline's namespace), else the scale's value (scales.py)."""
+    v = getattr(args, "bulk_tau", None)
+    return float(p.get("bulk_tau", 0.0) if v is None else v)
 
 
 def cmd_settling(args: argparse.Namespace) -> int:
@@ -229,7 +236,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
-                       bulk_tau=p.get("bulk_tau", 0.0) if args.bulk_tau is None else args.bulk_tau)
+                       bulk_tau=_bulk_tau(args, p))
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
@@ -415,6 +422,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--study", choices=("resolution", "sk", "both"), default="both")
     p.add_argument("--sk", type=float, nargs="*", help="Sk values of the sweep (default from the scale)")
     p.add_argument("--target", type=float, default=0.286, help="measured mean settling velocity (m/s)")
+    p.add_argument("--bulk-tau", type=float,
+                   help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's, 0 = off); "
+                        "use the flume's value to calibrate Sk with the flume's fluid model (docs/coupling.md)")
     p.set_defaults(func=cmd_settling)
 
     p = sub.add_parser("calibrate-sk", help="Sk from a target settling velocity (Brent + bootstrap over grains)")

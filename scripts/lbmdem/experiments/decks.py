@@ -417,7 +417,7 @@ def settling_deck(folder: str | Path, entry: LibraryEntry, fluid: FluidSpec, box
 fix floor all wall/gran model hooke/stiffness tangential history primitive type 1 zplane 0.0 absolute_damping on
 fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 zplane {Lz:g} absolute_damping on
 
-{fluid.fluid_fix("boundary x periodic boundary y periodic boundary z noslip")}
+{fluid.fluid_fix("boundary x periodic boundary y periodic boundary z noslip", dem_dt=dt)}
 
 {tblock}
 region release block {-r:g} {r:g} {-r:g} {r:g} {release_height - r:g} {release_height + r:g} units box
