@@ -312,13 +312,13 @@ def test_navier_slip_channel(tmp_path, liggghts_lbm):
 # (3) MPI equality on 1, 2 and 4 ranks
 
 # Two decks with 3D flow: a closed cavity with a moving lid (walls on all six
-# faces) and a periodic-x duct with a tilted body force and an initial swirl.
+# faces, bulk viscosity) and a periodic-x duct with a tilted body force and an initial swirl.
 MPI_CASES = {
     "cavity": dict(
         boundary="f f f",
         box=f"0 {6*DX} 0 {5*DX} 0 {4*DX}",
         fluid=f"dx {DX} nu {NU} dt_lbm 0.025 boundary zhi moving 2e-4 1e-4 0 acceleration 0 1e-5 -1e-5 "
-        "vtk 200 out/f double check_every 50",
+        "bulk_viscosity 2e-6 vtk 200 out/f double check_every 50",  # bulk_tau 1.4
         grids={1: "1 1 1", 2: "2 1 1", 4: "2 2 1"},
     ),
     "duct": dict(
