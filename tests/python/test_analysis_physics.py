@@ -111,6 +111,37 @@ def test_bed_surface_highest_stationary_grain():
     assert flume.bed_surface(t, pos, d_o).z_bed == pytest.approx(0.03)
 
 
+def test_bed_surface_of_a_fully_mobile_bed_from_concentration():
+    """No grain stationary (the whole bed creeps): the half-concentration level,
+    shifted by r/sqrt(2), gives the top layer's centroid elevation."""
+    d = 4e-3
+    r = d / 2
+    L, W = 0.04, 0.008
+    nx, ny, nz = 10, 2, 5
+    ii, jj, kk = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    base = np.stack([(ii + 0.5) * d, (jj + 0.5) * d, r + kk * d], -1).reshape(-1, 3)
+    z_top_c = r + (nz - 1) * d
+    t = np.arange(0.0, 2.0, 0.01)
+    rng = np.random.default_rng(3)
+    cen = np.repeat(base[None], t.size, axis=0)
+    cen[..., 0] += 1e-3 * t[:, None]  # creep: 1 mm/s, far above d/300 per window
+    cen[..., 2] += 1e-5 * rng.normal(size=cen.shape[:2])
+    vol = np.full(base.shape[0], np.pi / 6 * d**3)
+    with pytest.raises(ValueError):
+        flume.bed_surface(t, cen, d, window=0.3)
+    z = flume.bed_surface_from_concentration(cen, vol, L, W, d)
+    assert z == pytest.approx(z_top_c, abs=0.1 * d)
+    # a few saltating grains above do not move it much
+    salt = np.zeros((t.size, 4, 3))
+    salt[..., 2] = z_top_c + 3 * d + 2 * d * np.sin(np.linspace(0, 20, t.size))[:, None]
+    z2 = flume.bed_surface_from_concentration(np.concatenate([cen, salt], 1), np.concatenate([vol, vol[:4]]), L, W, d)
+    assert z2 == pytest.approx(z_top_c, abs=0.15 * d)
+    # reduce_flume_run falls back to it and says so
+    vx = np.full((t.size, base.shape[0]), 1e-3)
+    pt = flume.reduce_flume_run(t, vol, vx, cen, S=0.05, L=L, W=W, z_top=0.06, d=d, t_average_from=0.5, window=0.3)
+    assert pt.bed_method == "concentration" and pt.z_bed == pytest.approx(z, abs=0.05 * d)
+
+
 def test_shear_stress_dimensionless_numbers_and_mu_star():
     H, W, S = 0.1, 0.0105, 0.05
     tb = flume.bed_shear_stress(S, H, W)

@@ -87,6 +87,48 @@ def bed_surface(t: F, pos: F, d_o: float, window: float = 1.5, frac: float = 1.0
     return BedSurface(float(np.nanmax(zt)), zt, st)
 
 
+def solid_fraction_profile(centroids: F, volume: F, L: float, W: float, z_edges: F) -> F:
+    """Time-mean solid volume fraction phi(z) at the centres of ``z_edges``.
+
+    Each grain counts as its volume-equivalent sphere (radius from ``volume``)
+    at its centroid, sliced by the horizontal planes: slice area
+    pi (r^2 - (z - z_c)^2).  centroids (nt, n, 3) or (nt, n) elevations.
+    """
+    c = np.asarray(centroids, float)
+    zc = c[..., 2] if c.ndim == 3 else c
+    r = (3.0 * np.asarray(volume, float) / (4.0 * np.pi)) ** (1.0 / 3.0)
+    zm = 0.5 * (np.asarray(z_edges, float)[1:] + np.asarray(z_edges, float)[:-1])
+    area = np.clip(r[None, :, None] ** 2 - (zm[None, None, :] - zc[..., None]) ** 2, 0.0, None) * np.pi
+    return area.sum(axis=1).mean(axis=0) / (L * W)
+
+
+def bed_surface_from_concentration(centroids: F, volume: F, L: float, W: float, d_o: float) -> float:
+    """Bed surface of a fully mobile bed (no grain passes the stationary test).
+
+    The elevation at which the time-mean solid fraction phi(z) falls to half
+    its bed value (its maximum, smoothed over d_o/2), minus r/sqrt(2): for a
+    flat top layer of spheres of radius r the half-value plane lies r/sqrt(2)
+    above their centres, so the result matches the paper's convention (the
+    centroid of the highest stationary grain) where both apply.
+    """
+    c = np.asarray(centroids, float)
+    zc = c[..., 2] if c.ndim == 3 else c
+    dz = d_o / 20.0
+    edges = np.arange(zc.min() - d_o, zc.max() + d_o + dz, dz)
+    phi = solid_fraction_profile(c, volume, L, W, edges)
+    k = max(int(round(0.5 * d_o / dz)), 1)
+    smooth = np.convolve(phi, np.ones(k) / k, mode="same")
+    half = 0.5 * smooth.max()
+    zm = 0.5 * (edges[1:] + edges[:-1])
+    top = int(np.nonzero(smooth >= half)[0].max())
+    if top + 1 >= zm.size:
+        return float(zm[top])
+    # linear interpolation of the crossing between bins top and top + 1
+    z_half = zm[top] + (smooth[top] - half) / (smooth[top] - smooth[top + 1]) * dz
+    r = float(np.mean((3.0 * np.asarray(volume, float) / (4.0 * np.pi)) ** (1.0 / 3.0)))
+    return float(z_half - r / np.sqrt(2.0))
+
+
 def water_depth(z_top: float, z_bed: float) -> float:
     """H: flow depth above the bed surface (the domain's free-slip lid stands for the free surface)."""
     if z_top <= z_bed:
@@ -187,6 +229,7 @@ class FlumePoint:
     tau_star: float
     q_star: float
     q_star_err: float
+    bed_method: str = "stationary"  # "stationary" (paper 3.3) or "concentration" (fully mobile bed)
 
 
 def reduce_flume_run(t: F, volume: F, vx: F, centroids: F, S: float, L: float, W: float, z_top: float,
@@ -201,10 +244,15 @@ def reduce_flume_run(t: F, volume: F, vx: F, centroids: F, S: float, L: float, W
     q = sediment_flux(volume[None, :], vx, L, W)
     qm, qe = time_average(t, q, t_average_from)
     m = np.asarray(t) >= t_average_from
-    bs = bed_surface(np.asarray(t)[m], np.asarray(centroids)[m], d_o_bed or d, window)
-    H = water_depth(z_top, bs.z_bed)
+    method = "stationary"
+    try:
+        z_bed = bed_surface(np.asarray(t)[m], np.asarray(centroids)[m], d_o_bed or d, window).z_bed
+    except ValueError:  # every grain moves (e.g. spheres far above threshold): half-concentration level
+        z_bed = bed_surface_from_concentration(np.asarray(centroids)[m], volume, L, W, d_o_bed or d)
+        method = "concentration"
+    H = water_depth(z_top, z_bed)
     tb = float(bed_shear_stress(S, H, W, rho_f, g))
     ts = float(shields(tb, d, rho_s, rho_f, g))
     qs = float(einstein(qm, d, rho_s, rho_f, g))
     qse = float(einstein(qe, d, rho_s, rho_f, g))
-    return FlumePoint(S, H, bs.z_bed, qm, qe, tb, ts, qs, qse)
+    return FlumePoint(S, H, z_bed, qm, qe, tb, ts, qs, qse, method)

@@ -278,7 +278,8 @@ def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_f
     figs = [str(p) for p in plots.plot_series(t, {"q_s": q}, out / "flux_vs_time", "time t (s)",
                                               "sediment flux per unit width q_s (m$^2$/s)")]
     res: dict[str, object] = {"slope": m["slope"], "Sk": m["Sk"], "spheres": m.get("spheres", False), "d": d,
-                              "z_bed": pt.z_bed, "H": pt.H, "q_s": pt.q_s, "q_s_err": pt.q_s_err, "tau_b": pt.tau_b,
+                              "z_bed": pt.z_bed, "bed_method": pt.bed_method, "H": pt.H, "q_s": pt.q_s,
+                              "q_s_err": pt.q_s_err, "tau_b": pt.tau_b,
                               "tau_star": pt.tau_star, "q_star": pt.q_star, "q_star_err": pt.q_star_err,
                               "t_average_from": t_from, "t_end": float(t[-1])}
     if orientation_analysis and not m.get("spheres", False):
