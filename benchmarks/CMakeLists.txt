@@ -11,3 +11,6 @@ target_link_libraries(bench_coupling_core PRIVATE lbm_core lbm_warnings)
 # Contact stability of the explicit coupling (glass sphere on a floor); see docs/coupling.md.
 add_executable(bench_contact_stability ${CMAKE_CURRENT_SOURCE_DIR}/bench_contact_stability.cpp)
 target_link_libraries(bench_contact_stability PRIVATE lbm_core lbm_warnings)
+# Mass conservation of Bouzidi vs half-way bounce-back links (static pack); see docs/coupling.md.
+add_executable(bench_link_mass ${CMAKE_CURRENT_SOURCE_DIR}/bench_link_mass.cpp)
+target_link_libraries(bench_link_mass PRIVATE lbm_core lbm_warnings)
