@@ -118,6 +118,29 @@ def test_flume_pipeline_flux_bed_and_orientation(tmp_path, lib):
     assert (tmp_path / "fl" / "analysis" / "timelapse.pdf").exists()
 
 
+def test_body_series_keeps_the_runs_bodies(tmp_path, lib):
+    """Bodies present in at least half the frames are the run's: a body inserted
+    late (insert/pack topping up the region) is left out, frames still lacking
+    one of the run's bodies are skipped."""
+    d = decks.flume_deck(tmp_path / "fl", lib, decks.FluidSpec(dx=1e-3, shrink=0.7), 0.05, n_grains=3, L=0.04,
+                         W=0.011, H=0.06, sim_time=1.0, dt=1e-4, dump_body_every_s=0.01)
+    box = [[0, 0.04], [0, 0.011], [0, 0.06]]
+    frames = []
+    for k, step in enumerate(range(1, 10001, 100)):  # 100 frames
+        ids = [1, 2, 3] if k >= 10 else [1, 2]  # body 3 inserted at frame 10
+        if k >= 70:
+            ids = ids + [4]  # a late newcomer
+        ids_a = np.array(ids)
+        x = np.column_stack([0.005 * ids_a, np.full(ids_a.size, 0.005), np.full(ids_a.size, 0.01)])
+        frames.append(_body_frame(step, ids_a, np.ones(ids_a.size, int), x, np.zeros((ids_a.size, 3)),
+                                  np.tile([1.0, 0, 0, 0], (ids_a.size, 1)), box))
+    write_dump(d.folder / "post" / "bodies.1.dump", frames)
+    s = pipelines.body_series(d)
+    assert list(s["ids"]) == [1, 2, 3]
+    assert s["x"].shape == (90, 3, 3) and s["t"][0] == pytest.approx(1001 * d.dt)
+    assert s["x"][-1, :, 0] == pytest.approx([0.005, 0.01, 0.015])
+
+
 @pytest.mark.liggghts
 def test_tiny_repose_run_on_stock_liggghts(tmp_path, lib, liggghts_stock):
     d = decks.repose_deck(tmp_path / "rep", lib, n_grains=6, table_radius=0.008, pour_time=0.1, settle_time=0.05,

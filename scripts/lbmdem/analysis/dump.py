@@ -65,6 +65,11 @@ class Frame:
         """Columns stacked as (n, len(names))."""
         return np.column_stack([self[n] for n in names]) if names else np.empty((self.n, 0))
 
+    def subset(self, rows: NDArray[np.int64]) -> "Frame":
+        """The frame restricted to the given row indices (in that order)."""
+        return Frame(self.timestep, self.box, self.columns, self.data[np.asarray(rows)], self.kind, self.source,
+                     self.periodic)
+
     def sorted_by(self, name: str = "id") -> "Frame":
         order = np.argsort(self[name], kind="stable")
         return Frame(self.timestep, self.box, self.columns, self.data[order], self.kind, self.source,

@@ -87,15 +87,26 @@ def body_series(deck: Deck, every: int = 1, tmin_s: float | None = None) -> dict
     ids = types = None
     frames = [fr.sorted_by("c_cid") for fr in iter_frames(str(deck.folder / deck.dumps["bodies"]), every=every,
                                                           tmin=tmin) if fr.n > 0]
-    n_max = max((fr.n for fr in frames), default=0)
+    # The bodies of the run: those present in at least half of the frames. Frames
+    # that lack one of them (still being inserted, or lost) are skipped; bodies
+    # that appear later (insert/pack topping the region up when a body's centre
+    # is momentarily outside it at a periodic face) are left out.
+    seen: dict[int, int] = {}
     for fr in frames:
-        if fr.n != n_max:
-            continue  # bodies still being inserted (or lost)
+        for i in fr["c_cid"].astype(np.int64):
+            seen[int(i)] = seen.get(int(i), 0) + 1
+    keep_ids = np.array(sorted(i for i, c in seen.items() if 2 * c >= len(frames)), dtype=np.int64)
+    for fr in frames:
+        fid = fr["c_cid"].astype(np.int64)
+        sel = np.searchsorted(fid, keep_ids)
+        if keep_ids.size == 0 or np.any(sel >= fid.size) or not np.array_equal(fid[np.minimum(sel, fid.size - 1)],
+                                                                              keep_ids):
+            continue
+        if fr.n != keep_ids.size:
+            fr = fr.subset(sel)
         if ids is None:
             ids = fr["c_cid"].astype(np.int64)
             types = fr["c_ctype"].astype(np.int64)
-        elif not np.array_equal(fr["c_cid"].astype(np.int64), ids):
-            continue
         ts.append(fr.timestep * deck.dt)
         X.append(fr.cols("c_cx[1]", "c_cx[2]", "c_cx[3]"))
         V.append(fr.cols("c_cv[1]", "c_cv[2]", "c_cv[3]"))
