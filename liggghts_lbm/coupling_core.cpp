@@ -568,6 +568,7 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
   Lattice &lat = ctx.lattice;
   const double rw = options_.rho_wall;
   const bool gi = options_.galilean_correction;
+  const bool mass_fix = options_.mass_conserving && options_.interpolated;
   double *src = lat.src();
   const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
@@ -600,6 +601,8 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
       val = inv * fout + (1.0 - inv) * src[static_cast<std::size_t>(i) * N + cf] + inv * mw;
     }
     src[static_cast<std::size_t>(i) * N + r.cs] = val;
+    // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
+    if (mass_fix) src[cf] -= val - fout - mw;
     // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
     // with the reference state w_i rho0 taken out of both populations: this
     // removes the constant pressure rho0 cs^2, which sums to zero over a closed

@@ -55,6 +55,13 @@ struct CouplingOptions {
   // nodes is taken from it (Aidun, Lu & Ding 1998), so that fluid + particles
   // conserve momentum through the node conversions.
   bool conversion_force = true;
+  // Mass-conserving links: linear Bouzidi interpolation adds val - fout - m_w
+  // (m_w = the moving-wall term) of mass to the fluid node per link; with this
+  // option that excess is taken off the node's rest population in the same
+  // step, so each node gets the mass of half-way bounce-back (fout + m_w) and
+  // the interpolation's momentum. Local, hence independent of the domain
+  // decomposition; the momentum exchange is unchanged. See docs/coupling.md.
+  bool mass_conserving = false;
 };
 
 // Per-step statistics (this rank).

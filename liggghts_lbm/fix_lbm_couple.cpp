@@ -79,6 +79,8 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
       options_.conversion_force = yesno(v);
     } else if (std::strcmp(k, "galilean") == 0) {
       options_.galilean_correction = yesno(v);
+    } else if (std::strcmp(k, "mass_conserving") == 0) {
+      options_.mass_conserving = yesno(v);
     } else if (std::strcmp(k, "refill") == 0) {
       if (std::strcmp(v, "eq") == 0)
         options_.refill = lbm::coupling::RefillMode::kEquilibrium;
@@ -95,7 +97,7 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
         fail_all(std::string("Fix lbm/couple: interpolation expects bouzidi or simple, got ") + v);
     } else {
       fail_all(std::string("Fix lbm/couple: unknown keyword ") + k +
-               " (expected fluid, shrink, buoyancy, refill, conversion, galilean, interpolation, average)");
+               " (expected fluid, shrink, buoyancy, refill, conversion, galilean, mass_conserving, interpolation, average)");
     }
     iarg += 2;
   }

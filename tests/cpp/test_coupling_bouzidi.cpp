@@ -21,7 +21,8 @@ struct CouetteResult {
 
 // Gap between the lower wall at z = zb (moving with U in x) and the upper
 // wall at z = zt (at rest); periodic in x and y.
-CouetteResult couette(double q_lo, double q_hi, double tau, lbm::CollisionModel model, bool interpolated = true) {
+CouetteResult couette(double q_lo, double q_hi, double tau, lbm::CollisionModel model, bool interpolated = true,
+                      bool mass_conserving = false) {
   const int nx = 4, ny = 4, nz = 16;
   Sim s(nx, ny, nz, tau, model);
   // z faces are walls (behind the plates) so that the plates have no periodic
@@ -29,6 +30,7 @@ CouetteResult couette(double q_lo, double q_hi, double tau, lbm::CollisionModel 
   s.faces.face[4].type = s.faces.face[5].type = lbm::FaceType::kNoSlip;
   s.setup_walls();
   s.cpl.options().interpolated = interpolated;
+  s.cpl.options().mass_conserving = mass_conserving;
   const double R = 1.0e6;
   // Lower wall: solid for z <= 2; link from node 3 to node 2 with q_lo -> wall at z = 3 - q_lo.
   const double zb = 3.0 - q_lo;
@@ -85,4 +87,14 @@ TEST(CouplingBouzidi, SimpleBounceBackIsWorseOffMidLink) {
   const CouetteResult r = couette(0.25, 0.25, 0.8, lbm::CollisionModel::kTRT, false);
   std::printf("[ RESULT ] Couette simple bounce-back at q=0.25: max error %.1e\n", r.max_err);
   EXPECT_GT(r.max_err, 1e-2);
+}
+
+TEST(CouplingBouzidi, MassConservingLinksKeepCouetteExact) {
+  for (double q : {0.25, 0.75}) {
+    const CouetteResult r = couette(q, 1.0 - q, 0.8, lbm::CollisionModel::kTRT, true, true);
+    std::printf("[ RESULT ] Couette TRT mass_conserving q=%.2f: max |u-u_exact|/U = %.1e, wall force error %.1e\n", q,
+                r.max_err, r.force_err);
+    EXPECT_LT(r.max_err, 1e-6) << "q=" << q;
+    EXPECT_LT(r.force_err, 1e-5) << "q=" << q;
+  }
 }

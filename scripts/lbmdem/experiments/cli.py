@@ -162,7 +162,7 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
             for e in grains:
                 folder = out / study / f"dx{dx * 1e3:g}mm_sk{sk:g}" / e.name
                 fl = FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"],
-                               bulk_tau=_bulk_tau(args, p))
+                               bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
     print(f"wrote {len(decks)} settling decks under {out}")
@@ -236,7 +236,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
-                       bulk_tau=_bulk_tau(args, p))
+                       bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)))
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],

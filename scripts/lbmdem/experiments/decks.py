@@ -326,6 +326,8 @@ class FluidSpec:
     # bulk relaxation time (lattice units) of Dellar (2001); 0 = the collision's own bulk viscosity (2/3) nu.
     # 1.0 damps the sound waves that otherwise feed the contact instability of light particles (docs/coupling.md)
     bulk_tau: float = 0.0
+    # lbm/couple mass_conserving: Bouzidi links that conserve mass (docs/coupling.md, "Limitations")
+    mass_conserving: bool = False
     vtk_every: int = 0
     profile_every: int = 0
 
@@ -358,6 +360,8 @@ class FluidSpec:
 
     def couple_fix(self) -> str:
         extra = "" if self.interpolation == "bouzidi" else f" interpolation {self.interpolation}"
+        if self.mass_conserving and self.interpolation == "bouzidi":
+            extra += " mass_conserving yes"
         return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes{extra}"
 
 

@@ -1,0 +1,68 @@
+// Mass conservation of the particle links (docs/coupling.md, "Limitations"):
+// linear Bouzidi interpolation leaks mass through a static pack of small
+// spheres in a driven flow; `mass_conserving` (the node's rest population
+// absorbs each link's excess) conserves it to round-off and keeps the
+// interpolation's accuracy (Couette exact, Zick-Homsy drag within 3 %).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "test_coupling_common.h"
+
+namespace {
+
+// mean fluid density change over `steps` of a static pack of 20 five-sphere bodies
+// (r 0.85-1.85 dx, like Sk-shrunk gravel constituents) in a driven periodic 16^3 box
+double pack_density_drift(bool mass_conserving, int steps) {
+  const int L = 16;
+  cpltest::Sim s(L, L, L, 0.5005);
+  s.cp.smagorinsky_cs = 0.17;
+  s.cpl.options().mass_conserving = mass_conserving;
+  s.set_force(2e-6, 0, 0);
+  std::mt19937 gen(1);
+  std::uniform_real_distribution<double> u(0, L);
+  std::vector<lbm::coupling::Sphere> sp;
+  std::vector<lbm::coupling::Body> bodies;
+  for (int k = 0; k < 20; ++k) {
+    const double x = u(gen), y = u(gen), z = u(gen);
+    bodies.push_back(cpltest::body_at(x, y, z));
+    for (int j = 0; j < 5; ++j) sp.push_back(cpltest::sphere(x + 1.2 * (j - 2), y + 0.5 * (j % 2), z, 0.85 + 0.5 * (j % 3), k));
+  }
+  const double zero[3] = {0, 0, 0};
+  s.init_uniform(1.0, zero);
+  double m0 = 0.0, mom[3];
+  for (int t = 0; t <= steps; ++t) {
+    s.cpl.set_particles(sp, bodies);
+    s.step();
+    if (t == 0) s.fluid_momentum(mom, m0);  // after the first flagging
+  }
+  double m1;
+  s.fluid_momentum(mom, m1);
+  return (m1 - m0) / m0;
+}
+
+}  // namespace
+
+TEST(CouplingMass, BouzidiLeaksMassConservingLinksDoNot) {
+  const double leak = pack_density_drift(false, 1500);
+  const double fixed = pack_density_drift(true, 1500);
+  std::printf("[ RESULT ] static pack, 1500 steps: relative fluid mass change Bouzidi %.3e, mass_conserving %.3e\n", leak,
+              fixed);
+  EXPECT_GT(std::fabs(leak), 2e-4);  // the leak this option exists for
+  EXPECT_LT(std::fabs(fixed), 1e-12);
+}
+
+TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {
+  const cpltest::ZickHomsy &zh = cpltest::kZickHomsy[2];  // phi = 0.125
+  const int L = static_cast<int>(std::lround(6.0 / std::cbrt(3.0 * zh.phi / (4.0 * M_PI))));
+  const double a = L * std::cbrt(3.0 * zh.phi / (4.0 * M_PI));
+  const cpltest::DragResult plain = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, zh.K, false);
+  const cpltest::DragResult mc = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, zh.K, true);
+  std::printf("[ RESULT ] Zick-Homsy phi=%.3f: K Bouzidi %.4f, mass_conserving %.4f, ZH %.3f\n", zh.phi, plain.K, mc.K,
+              zh.K);
+  EXPECT_NEAR(mc.K / zh.K, 1.0, 0.03);
+  EXPECT_NEAR(mc.K / plain.K, 1.0, 0.01);
+}
