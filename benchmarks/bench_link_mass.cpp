@@ -9,7 +9,6 @@
 //
 //   build/benchmarks/bench_link_mass
 #include <cstdio>
-#include <random>
 #include <vector>
 
 #include "../tests/cpp/test_coupling_common.h"
@@ -21,15 +20,9 @@ int main() {
     s.cp.smagorinsky_cs = 0.17;
     s.cpl.options().interpolated = interp != 0;
     s.set_force(2e-6, 0, 0);
-    std::mt19937 gen(1);
-    std::uniform_real_distribution<double> u(0, L);
     std::vector<lbm::coupling::Sphere> sp;
     std::vector<lbm::coupling::Body> bodies;
-    for (int k = 0; k < 60; ++k) {
-      const double x = u(gen), y = u(gen), z = u(gen);
-      bodies.push_back(cpltest::body_at(x, y, z));
-      for (int j = 0; j < 5; ++j) sp.push_back(cpltest::sphere(x + 1.2 * (j - 2), y + 0.5 * (j % 2), z, 0.85 + 0.5 * (j % 3), k));
-    }
+    cpltest::small_sphere_pack(L, 60, 1, sp, bodies);
     const double zero[3] = {0, 0, 0};
     s.init_uniform(1.0, zero);
     double m0 = 0.0;

@@ -316,29 +316,25 @@ inline void pass_pair(const double *const *s, double *const *d, int n, const Row
     const double om = LES ? bomm[x] : omm_c;
     const double dp = op * (0.5 * (fi + fo) - feq_p);
     const double dm = om * (0.5 * (fi - fo) - feq_m);
+    double oi, oo;
     if constexpr (FORCE) {
       // Guo source split into S^+ = w (9 (c.u)(c.F) - 3 u.F), S^- = 3 w c.F,
       // each with its own (1 - omega/2) prefactor.
       const double sp = (LES ? (1.0 - 0.5 * op) : sp_c) * (w9cf * cu - w3 * uf[x]);
       const double sm = LES ? (1.0 - 0.5 * om) * w3 * cf : sm_c;
-      if constexpr (BULK && kDiagonal) {
-        const double bw = w * bbulk[x];
-        di[x] = fi - dp - dm + sp + sm + bw;
-        dO[x] = fo - dp + dm + sp - sm + bw;
-      } else {
-        di[x] = fi - dp - dm + sp + sm;
-        dO[x] = fo - dp + dm + sp - sm;
-      }
+      oi = fi - dp - dm + sp + sm;
+      oo = fo - dp + dm + sp - sm;
     } else {
-      if constexpr (BULK && kDiagonal) {
-        const double bw = w * bbulk[x];
-        di[x] = fi - dp - dm + bw;
-        dO[x] = fo - dp + dm + bw;
-      } else {
-        di[x] = fi - dp - dm;
-        dO[x] = fo - dp + dm;
-      }
+      oi = fi - dp - dm;
+      oo = fo - dp + dm;
     }
+    if constexpr (BULK && kDiagonal) {
+      const double bw = w * bbulk[x];
+      oi += bw;
+      oo += bw;
+    }
+    di[x] = oi;
+    dO[x] = oo;
   }
 }
 

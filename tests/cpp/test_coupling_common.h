@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <random>
 #include <vector>
 
 #include "coupling_core.h"
@@ -120,6 +121,23 @@ inline Body body_at(double x, double y, double z) {
   b.xcm[1] = y;
   b.xcm[2] = z;
   return b;
+}
+
+// A static random pack of `n_bodies` five-sphere bodies with small
+// constituents (r = 0.85-1.85 dx, like Sk-shrunk gravel spheres) in an L^3
+// box (the mass-conservation scene of test_coupling_mass.cpp and
+// benchmarks/bench_link_mass.cpp).
+inline void small_sphere_pack(int L, int n_bodies, unsigned seed, std::vector<Sphere> &spheres,
+                              std::vector<Body> &bodies) {
+  std::mt19937 gen(seed);
+  std::uniform_real_distribution<double> u(0, L);
+  spheres.clear();
+  bodies.clear();
+  for (int k = 0; k < n_bodies; ++k) {
+    const double x = u(gen), y = u(gen), z = u(gen);
+    bodies.push_back(body_at(x, y, z));
+    for (int j = 0; j < 5; ++j) spheres.push_back(sphere(x + 1.2 * (j - 2), y + 0.5 * (j % 2), z, 0.85 + 0.5 * (j % 3), k));
+  }
 }
 
 // Zick & Homsy (1982), Table 2, simple cubic array.

@@ -7,7 +7,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <random>
 #include <vector>
 
 #include "test_coupling_common.h"
@@ -22,15 +21,9 @@ double pack_density_drift(bool mass_conserving, int steps) {
   s.cp.smagorinsky_cs = 0.17;
   s.cpl.options().mass_conserving = mass_conserving;
   s.set_force(2e-6, 0, 0);
-  std::mt19937 gen(1);
-  std::uniform_real_distribution<double> u(0, L);
   std::vector<lbm::coupling::Sphere> sp;
   std::vector<lbm::coupling::Body> bodies;
-  for (int k = 0; k < 20; ++k) {
-    const double x = u(gen), y = u(gen), z = u(gen);
-    bodies.push_back(cpltest::body_at(x, y, z));
-    for (int j = 0; j < 5; ++j) sp.push_back(cpltest::sphere(x + 1.2 * (j - 2), y + 0.5 * (j % 2), z, 0.85 + 0.5 * (j % 3), k));
-  }
+  cpltest::small_sphere_pack(L, 20, 1, sp, bodies);
   const double zero[3] = {0, 0, 0};
   s.init_uniform(1.0, zero);
   double m0 = 0.0, mom[3];

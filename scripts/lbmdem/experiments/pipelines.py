@@ -97,13 +97,11 @@ def body_series(deck: Deck, every: int = 1, tmin_s: float | None = None) -> dict
             seen[int(i)] = seen.get(int(i), 0) + 1
     keep_ids = np.array(sorted(i for i, c in seen.items() if 2 * c >= len(frames)), dtype=np.int64)
     for fr in frames:
-        fid = fr["c_cid"].astype(np.int64)
-        sel = np.searchsorted(fid, keep_ids)
-        if keep_ids.size == 0 or np.any(sel >= fid.size) or not np.array_equal(fid[np.minimum(sel, fid.size - 1)],
-                                                                              keep_ids):
+        fid = fr["c_cid"].astype(np.int64)  # sorted
+        if keep_ids.size == 0 or not np.isin(keep_ids, fid).all():
             continue
         if fr.n != keep_ids.size:
-            fr = fr.subset(sel)
+            fr = fr.subset(np.searchsorted(fid, keep_ids))
         if ids is None:
             ids = fr["c_cid"].astype(np.int64)
             types = fr["c_ctype"].astype(np.int64)
