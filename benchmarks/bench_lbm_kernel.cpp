@@ -14,7 +14,7 @@
 //   halo (HaloMode::kInward, what FluidSolver uses for the pure fluid);
 //   trt_all: TRT with the full halo (HaloMode::kAll); *_bulk: with the Dellar
 //   (2001) bulk relaxation bulk_tau = 1; *_nt: the same with streaming
-//   (non-temporal) stores for dst (set_streaming_stores(1)).
+//   (non-temporal) stores for dst (CollisionParams::streaming_stores).
 //   flume:    240 x 300 x 22, periodic x, Navier-slip y walls (b = 2),
 //             no-slip bottom, free-slip top, body force along x; TRT, TRT+LES.
 //   stream:   bandwidth of (a) STREAM copy and triad on large arrays and
@@ -108,7 +108,7 @@ struct Variant {
   CollisionModel model;
   double les_cs;
   HaloMode halo;
-  int streaming = 0;     // set_streaming_stores() mode for this variant
+  bool streaming = false;  // CollisionParams::streaming_stores for this variant
   double bulk_tau = 0.0;  // Dellar (2001) bulk relaxation, 0 = off
 };
 
@@ -153,6 +153,7 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
     ps[k].tau = 0.53;
     ps[k].smagorinsky_cs = vs[k].les_cs;
     ps[k].bulk_tau = vs[k].bulk_tau;
+    ps[k].streaming_stores = vs[k].streaming;
     for (int d = 0; d < 3; ++d) ps[k].force[d] = cs.force[d];
   }
   std::vector<double> t_halo(nv, 0), t_walls(nv, 0), t_kernel(nv, 0);
@@ -173,7 +174,6 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
   // warm-up and step-count estimate per variant
   std::vector<int> steps(nv);
   for (std::size_t k = 0; k < nv; ++k) {
-    set_streaming_stores(vs[k].streaming);
     MPI_Barrier(MPI_COMM_WORLD);
     double t0 = MPI_Wtime();
     for (int s = 0; s < 3; ++s) step(k);
@@ -188,8 +188,7 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
   for (int r = 0; r < repeats; ++r) {
     for (std::size_t j = 0; j < nv; ++j) {
       const std::size_t k = (j + static_cast<std::size_t>(r)) % nv;  // rotate the order
-      set_streaming_stores(vs[k].streaming);
-      MPI_Barrier(MPI_COMM_WORLD);
+        MPI_Barrier(MPI_COMM_WORLD);
       const double a = MPI_Wtime(), ca = cpu_seconds();
       for (int s = 0; s < steps[k]; ++s) step(k);
       const double ct = max_over_ranks(cpu_seconds() - ca);
@@ -198,7 +197,6 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
       mlups_cpu[k].push_back(nodes * steps[k] / ct / 1e6);
     }
   }
-  set_streaming_stores(0);
   std::vector<LbmResult> out(nv);
   for (std::size_t k = 0; k < nv; ++k) {
     LbmResult &res = out[k];
@@ -381,15 +379,15 @@ int main(int argc, char **argv) {
   // FluidSolver does for the pure fluid; trt_all is TRT with the full halo;
   // *_nt: the same with streaming (non-temporal) stores for dst.
   const std::vector<Variant> all_variants = {
-      {"trt_all", CollisionModel::kTRT, 0.0, HaloMode::kAll, 0},
-      {"trt", CollisionModel::kTRT, 0.0, HaloMode::kInward, 0},
-      {"trt_nt", CollisionModel::kTRT, 0.0, HaloMode::kInward, 1},
-      {"trt_les", CollisionModel::kTRT, 0.1, HaloMode::kInward, 0},
-      {"trt_les_nt", CollisionModel::kTRT, 0.1, HaloMode::kInward, 1},
-      {"bgk", CollisionModel::kBGK, 0.0, HaloMode::kInward, 0},
-      {"bgk_nt", CollisionModel::kBGK, 0.0, HaloMode::kInward, 1},
-      {"trt_bulk", CollisionModel::kTRT, 0.0, HaloMode::kInward, 0, 1.0},
-      {"trt_les_bulk", CollisionModel::kTRT, 0.1, HaloMode::kInward, 0, 1.0}};
+      {"trt_all", CollisionModel::kTRT, 0.0, HaloMode::kAll, false},
+      {"trt", CollisionModel::kTRT, 0.0, HaloMode::kInward, false},
+      {"trt_nt", CollisionModel::kTRT, 0.0, HaloMode::kInward, true},
+      {"trt_les", CollisionModel::kTRT, 0.1, HaloMode::kInward, false},
+      {"trt_les_nt", CollisionModel::kTRT, 0.1, HaloMode::kInward, true},
+      {"bgk", CollisionModel::kBGK, 0.0, HaloMode::kInward, false},
+      {"bgk_nt", CollisionModel::kBGK, 0.0, HaloMode::kInward, true},
+      {"trt_bulk", CollisionModel::kTRT, 0.0, HaloMode::kInward, false, 1.0},
+      {"trt_les_bulk", CollisionModel::kTRT, 0.1, HaloMode::kInward, false, 1.0}};
 
   if (g_rank == 0)
     std::printf("%-18s %-10s %5s %9s %9s %9s %9s %7s %6s %6s\n", "case", "variant", "ranks", "MLUPS", "min", "max",

@@ -42,6 +42,7 @@ struct KernelConsts {
   double force[3] = {0.0, 0.0, 0.0};
   double cF[kQ] = {};  // c_i . F
   double om_b = 0.0;   // bulk relaxation rate 1/bulk_tau (BULK kernels only)
+  bool streaming_stores = false;  // CollisionParams::streaming_stores (AVX builds only)
 };
 
 struct alignas(64) RowBuffers {
@@ -60,10 +61,6 @@ struct alignas(64) RowBuffers {
 struct alignas(64) StageRows {
   alignas(64) double f[kQ][kChunk];
 };
-
-// Streaming-store mode (set_streaming_stores): 0 never (default), 1 always.
-// See docs/performance.md for the interleaved A/B on the development VM.
-int g_streaming_mode = 0;
 
 // Copy n doubles from the (L1-resident) staging row to dst with streaming
 // stores for the whole 64-byte cache lines only. The head and tail of the
@@ -486,7 +483,7 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
   RowBuffers b;
   bool nt = false;
 #if defined(__AVX__)
-  nt = g_streaming_mode == 1;
+  nt = k.streaming_stores;
 #endif
   static thread_local StageRows stage;
   DiagLanes lanes;
@@ -606,6 +603,7 @@ KernelConsts make_consts(const CollisionParams &p) {
   k.om_m = (p.model == CollisionModel::kBGK) ? k.om_p : trt_omega_minus(p.tau, p.magic);
   k.les_c = 18.0 * p.smagorinsky_cs * p.smagorinsky_cs;
   k.om_b = p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0;
+  k.streaming_stores = p.streaming_stores;
   for (int d = 0; d < 3; ++d) k.force[d] = p.force[d];
   for (int i = 0; i < kQ; ++i) k.cF[i] = kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2];
   return k;
@@ -642,8 +640,6 @@ double les_total_tau(double tau0, double smagorinsky_cs, double q, double rho) {
 void stream_collide(Lattice &lattice, const CollisionParams &params, StepDiagnostics *diag) {
   dispatch(lattice, params, diag, params.smagorinsky_cs != 0.0);
 }
-
-void set_streaming_stores(int mode) { g_streaming_mode = mode; }
 
 void stream_collide_les_kernel(Lattice &lattice, const CollisionParams &params, StepDiagnostics *diag) {
   dispatch(lattice, params, diag, true);

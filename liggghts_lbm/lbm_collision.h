@@ -21,6 +21,11 @@ struct CollisionParams {
   // viscosity (2/9)(bulk_tau - 1/2) (Dellar 2001, Phys. Rev. E 64, 031203),
   // which damps sound waves without changing incompressible flow.
   double bulk_tau = 0.0;
+  // Store policy for dst: false = ordinary stores (default), true = streaming
+  // (non-temporal) stores through an L1 staging row (saves the read-for-
+  // ownership of dst; measured slower on the development VM, try it on a real
+  // node, docs/performance.md). Results are bitwise identical either way.
+  bool streaming_stores = false;
 };
 
 // Kinematic bulk viscosity zeta/rho (lattice units) <-> bulk relaxation time
@@ -57,11 +62,5 @@ double les_total_tau(double tau0, double smagorinsky_cs, double q, double rho);
 // kernel instantiation, even when params.smagorinsky_cs == 0 (then it must
 // reproduce stream_collide() bit for bit; see test_lbm_flow.cpp).
 void stream_collide_les_kernel(Lattice &lattice, const CollisionParams &params, StepDiagnostics *diag);
-
-// Store policy of the kernel for dst: 0 = ordinary stores (default), 1 =
-// streaming (non-temporal) stores through an L1 staging row (saves the
-// read-for-ownership of dst; measured slower on the development VM, try it on
-// a real node). Results are bitwise identical either way. Process-wide.
-void set_streaming_stores(int mode);
 
 }  // namespace lbm

@@ -128,8 +128,7 @@ TEST(LbmKernel, StreamingStoresBitwiseIdentical) {
   p.force[0] = 1e-5;
   p.smagorinsky_cs = 0.1;
   stream_collide(A, p, nullptr);
-  set_streaming_stores(1);
+  p.streaming_stores = true;
   stream_collide(B, p, nullptr);
-  set_streaming_stores(0);
   EXPECT_EQ(std::memcmp(A.dst(), B.dst(), sizeof(double) * kQ * A.cell_count()), 0);
 }

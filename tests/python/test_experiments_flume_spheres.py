@@ -44,3 +44,34 @@ def test_sphere_flume_runs_and_is_analysed(tmp_path, liggghts_lbm):
     assert np.allclose(s["quat"][..., 0], 1.0)  # spheres: identity orientation
     # released at rest in still water: slowly sinking (sub-mm in 4 ms), nothing flung around
     assert np.all(np.abs(s["v"][-1]) < 0.1) and np.all(np.abs(s["omega"][-1]) < 50.0)
+
+
+def test_flume_deck_removes_insert_pack_once_filled(tmp_path):
+    d = sphere_flume(tmp_path, sim_time=0.2)
+    t = d.input.read_text()
+    every = int(re.search(r"insert_every (\d+)", t).group(1))
+    passes = int(re.search(r"variable fill_pass loop (\d+)", t).group(1))
+    # the refill loop never runs past the end of the run, and the run ends at the deck's step count
+    assert 1 + passes * every <= d.steps and f"run {d.steps} upto" in t
+    assert t.index("label fill_done") < t.index("unfix ins") < t.index(f"run {d.steps} upto")
+    short = sphere_flume(tmp_path / "short", sim_time=0.004)  # shorter than two refills: no loop
+    ts = short.input.read_text()
+    assert "fill_loop" not in ts and "unfix ins" in ts
+
+
+@pytest.mark.liggghts
+@pytest.mark.parametrize("threshold,passes_run", [(6, 0), (7, 3)])
+def test_flume_fill_loop_runs_in_liggghts(tmp_path, liggghts_lbm, threshold, passes_run):
+    """All 6 spheres go in at the first insertion, so the loop ends at once; with an unreachable
+    count (7) it refills until its pass limit and still ends exactly at the deck's last step."""
+    d = sphere_flume(tmp_path, sim_time=0.2)
+    d.input.write_text(d.input.read_text().replace('>= 6"', f'>= {threshold}"'))
+    r = subprocess.run([str(liggghts_lbm), "-in", d.input.name, "-log", "log.liggghts"], cwd=d.folder,
+                       capture_output=True, text=True, errors="replace", timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:]
+    log = (d.folder / "log.liggghts").read_text()
+    every = int(re.search(r"insert_every (\d+)", log).group(1))
+    assert len(re.findall(rf"^run {every}$", log, flags=re.M)) == passes_run
+    assert re.search(r"^unfix ins$", log, flags=re.M)
+    loops = re.findall(r"Loop time of \S+ on \d+ procs for (\d+) steps with (\d+) atoms", log)
+    assert sum(int(n) for n, _ in loops) == d.steps and all(int(a) == 6 for _, a in loops)

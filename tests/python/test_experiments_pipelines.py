@@ -156,6 +156,19 @@ def test_tiny_repose_run_on_stock_liggghts(tmp_path, lib, liggghts_stock):
     assert (d.folder / "post" / "final.dump").exists()
 
 
+def test_fluid_density_history_weights_layers_by_fluid_nodes(tmp_path):
+    lines = ["# fix lbm lbm/fluid plane-averaged profile along z: index position[m] ux uy uz [m/s] rho[kg/m^3] fluid_nodes"]
+    for step, (r0, r1) in ((10, (1000.0, 1000.0)), (20, (990.0, 1020.0)), (30, (float("nan"), 980.0))):
+        lines.append(f"# lbm_step {step} timestep {step * 5}")
+        # layer 2 is all solid (0 fluid nodes): its density is not counted
+        lines += [f"0 0.00025 0.1 0 0 {r0} 30", f"1 0.00075 0.1 0 0 {r1} 10", "2 0.00125 0 0 0 5000 0"]
+    (tmp_path / "p.txt").write_text("\n".join(lines) + "\n")
+    steps, rho = pipelines.fluid_density_history(tmp_path / "p.txt")
+    assert steps.tolist() == [50, 100, 150]
+    assert rho == pytest.approx([1000.0, (990.0 * 30 + 1020.0 * 10) / 40, 980.0])  # NaN layer skipped
+    assert pipelines.fluid_density_history(tmp_path / "none.txt") is None
+
+
 def test_read_profile_and_lbm_speed(tmp_path):
     from lbmdem.experiments.runner import measure_lbm_speed
 
@@ -166,6 +179,7 @@ def test_read_profile_and_lbm_speed(tmp_path):
     (tmp_path / "p.txt").write_text("\n".join(lines) + "\n")
     z, u = pipelines.read_profile(tmp_path / "p.txt", tmin_step=200)
     assert z.tolist() == [0.00075, 0.00125] and u.tolist() == [3.0, 6.0]
+    assert pipelines.read_profile(tmp_path / "missing.txt") is None
     (tmp_path / "log").write_text("fix lbm/fluid: D3Q19 TRT lattice 10 x 10 x 10 nodes, dx = 0.001 m\n"
                                   "  dt_lbm = 0.0001 s = 5 DEM step(s)\n"
                                   "Loop time of 2.0 on 1 procs for 1000 steps with 20 atoms\n")

@@ -494,6 +494,23 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     fl = FluidSpec(**{**asdict(fluid)})
     if not fl.profile_every:  # in LBM steps: about every 0.1 s
         fl.profile_every = max(int(round(0.1 / fl.dt_lbm(dt))), 1)
+    fill_every = max(int(round(0.05 / dt)), 1)
+    fill_passes = steps // fill_every - 1  # the fill loop never runs past the end of the run
+    # once all grains are in, insert/pack goes: left in place it tops the region up again whenever a
+    # body's centre is momentarily outside it (e.g. across the periodic seam)
+    fill_loop = "# insert/pack goes once all grains are in (left in place, it would add grains later)\n"
+    if fill_passes >= 1:
+        fill_loop = f"""# refill every {fill_every} steps until all {n_grains} grains are in; then insert/pack goes (left in place,
+# it tops the region up whenever a body's centre is momentarily outside it, e.g. across the periodic seam)
+variable n_inserted equal f_ins[1]
+variable fill_pass loop {fill_passes}
+label fill_loop
+if "${{n_inserted}} >= {n_grains}" then "jump SELF fill_done"
+run {fill_every}
+next fill_pass
+jump SELF fill_loop
+label fill_done
+"""
     what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
@@ -509,9 +526,9 @@ fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 
 {tblock}
 region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box
 # insert/pack refills the domain up to n_grains every 0.05 s while the first grains settle (a narrow
-# channel does not take 1000 bounding spheres at once); grains stop coming once all are in
+# channel does not take 1000 bounding spheres at once)
 fix ins all insert/pack seed {s[0]} distributiontemplate pdd vel constant 0. 0. 0.{orient} &
-    insert_every {max(int(round(0.05 / dt)), 1)} overlapcheck yes all_in yes region fill particles_in_region {n_grains} &
+    insert_every {fill_every} overlapcheck yes all_in yes region fill particles_in_region {n_grains} &
     ntry_mc 100000
 {integrate}
 {fl.couple_fix()}
@@ -519,7 +536,8 @@ thermo_style custom step atoms ke cpu
 thermo {max(eb * 10, 1)}
 run 1
 {dumps}
-run {steps}
+{fill_loop}unfix ins
+run {steps + 1} upto
 """
     inp = folder / "in.flume"
     inp.write_text(deck)

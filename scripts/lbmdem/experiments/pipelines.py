@@ -230,41 +230,68 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
 
 
 # ---------------------------------------------------------------- flume
-def read_profile(path: str | Path, tmin_step: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-    """Time-averaged streamwise fluid velocity u(z) from fix lbm/fluid's ``profile N file z`` output.
+def read_profile_blocks(path: str | Path) -> list[tuple[int, np.ndarray]]:
+    """The blocks of fix lbm/fluid's ``profile N file z`` output as (DEM timestep, rows).
 
     The file holds blocks headed ``# lbm_step S timestep T`` of lines
-    ``index position ux uy uz rho fluid_nodes``; blocks with T >= tmin_step are
-    averaged (layers without fluid nodes are skipped).
+    ``index position ux uy uz rho fluid_nodes``; each block's rows are returned
+    as an (n, 7) array in that column order.  A missing file gives no blocks.
     """
     p = Path(path)
     if not p.exists():
-        return None
-    sums: dict[int, list[float]] = {}
-    pos: dict[int, float] = {}
-    keep = tmin_step is None
+        return []
+    blocks: list[tuple[int, list[list[float]]]] = []
     for line in p.read_text().splitlines():
         if line.startswith("#"):
             parts = line.split()
             if "timestep" in parts:
-                keep = tmin_step is None or int(parts[parts.index("timestep") + 1]) >= tmin_step
-            continue
-        if not keep:
+                blocks.append((int(parts[parts.index("timestep") + 1]), []))
             continue
         v = line.split()
-        if len(v) < 7:
+        if len(v) >= 7 and blocks:
+            blocks[-1][1].append([float(x) for x in v[:7]])
+    return [(t, np.array(rows, dtype=float).reshape(-1, 7)) for t, rows in blocks]
+
+
+def read_profile(path: str | Path, tmin_step: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Time-averaged streamwise fluid velocity u(z) from fix lbm/fluid's ``profile N file z`` output.
+
+    Blocks with timestep >= tmin_step are averaged; layers without fluid nodes
+    (or with a non-finite velocity) are skipped.
+    """
+    sums: dict[int, list[float]] = {}
+    pos: dict[int, float] = {}
+    for step, rows in read_profile_blocks(path):
+        if tmin_step is not None and step < tmin_step:
             continue
-        k, z, ux, nodes = int(v[0]), float(v[1]), float(v[2]), float(v[6])
-        if nodes <= 0 or not np.isfinite(ux):
-            continue
-        acc = sums.setdefault(k, [0.0, 0.0])
-        acc[0] += ux
-        acc[1] += 1
-        pos[k] = z
+        for k, z, ux, nodes in rows[:, [0, 1, 2, 6]]:
+            if nodes <= 0 or not np.isfinite(ux):
+                continue
+            acc = sums.setdefault(int(k), [0.0, 0.0])
+            acc[0] += ux
+            acc[1] += 1
+            pos[int(k)] = z
     if not sums:
         return None
     ks = sorted(sums)
     return np.array([pos[k] for k in ks]), np.array([sums[k][0] / sums[k][1] for k in ks])
+
+
+def fluid_density_history(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """Mean fluid density (kg/m^3) over all fluid nodes per profile block, against DEM timestep.
+
+    A conservative run keeps it constant up to the fluid displaced by moving
+    grains (refill/removal); a steady drift means the boundary links leak mass
+    (docs/coupling.md, ``lbm/couple mass_conserving``), which biases the drag.
+    """
+    steps, rho = [], []
+    for step, rows in read_profile_blocks(path):
+        nodes = rows[:, 6]
+        ok = (nodes > 0) & np.isfinite(rows[:, 5])
+        if ok.any():
+            steps.append(step)
+            rho.append(float(np.sum(rows[ok, 5] * nodes[ok]) / np.sum(nodes[ok])))
+    return (np.array(steps), np.array(rho)) if steps else None
 
 
 def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_from: float = 10.0,
@@ -291,6 +318,14 @@ def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_f
                               "q_s_err": pt.q_s_err, "tau_b": pt.tau_b,
                               "tau_star": pt.tau_star, "q_star": pt.q_star, "q_star_err": pt.q_star_err,
                               "t_average_from": t_from, "t_end": float(t[-1])}
+    rho_hist = fluid_density_history(deck.folder / deck.dumps.get("profile", "post/profile.txt"))
+    if rho_hist is not None:  # mass check: a leaking run shows here before it shows in q*
+        rho_t, rho_f = rho_hist[0] * deck.dt, rho_hist[1]
+        res["fluid_density"] = {"first": float(rho_f[0]), "last": float(rho_f[-1]),
+                                "relative_change": float(rho_f[-1] / rho_f[0] - 1.0), "t_first": float(rho_t[0]),
+                                "t_last": float(rho_t[-1])}
+        figs += [str(p) for p in plots.plot_series(rho_t, {"mean fluid density": rho_f}, out / "fluid_density",
+                                                   "time t (s)", r"mean fluid density (kg/m$^3$)")]
     if orientation_analysis and not m.get("spheres", False):
         try:
             res["orientation"] = analyse_orientation_series(deck, s, tpl, pt.z_bed, out, t_from)
