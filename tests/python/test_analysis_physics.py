@@ -178,3 +178,23 @@ def test_reduce_flume_run_end_to_end():
     assert pt.H == pytest.approx(0.15 - pt.z_bed)
     assert pt.q_s == pytest.approx(10 * 3e-8 * 0.1 / (0.12 * 0.0105))
     assert pt.tau_star == pytest.approx(float(flume.shields(flume.bed_shear_stress(0.04, pt.H, 0.0105), 3.9e-3)))
+
+
+def test_dietrich_natural_grain_velocity():
+    """Dietrich (1982) with shape and roundness: CSF = 1, P = 6 is exactly the sphere
+    curve; flatter or more angular grains settle slower; for natural gravel (CSF ~ 0.65-0.72,
+    P = 3.5) it agrees with the independent fit of Ferguson & Church (2004) for nominal
+    diameters (C1 = 20, C2 = 1.1) within 6 %."""
+    for d in (0.5e-3, 4.1e-3, 2e-2):
+        assert settling.dietrich_natural_velocity(d, 1.0, 6.0) == settling.dietrich_velocity(d)
+    w = [settling.dietrich_natural_velocity(4e-3, csf) for csf in (0.4, 0.55, 0.7, 0.85, 1.0)]
+    assert np.all(np.diff(w) > 0)
+    wp = [settling.dietrich_natural_velocity(4e-3, 0.7, p) for p in (2.0, 3.5, 6.0)]
+    assert np.all(np.diff(wp) > 0)
+    for d, csf in ((3.86e-3, 0.653), (4.67e-3, 0.724), (4.1e-3, 0.67), (8e-3, 0.7)):
+        fc = settling.ferguson_church_velocity(d, c1=20.0, c2=1.1)
+        assert settling.dietrich_natural_velocity(d, csf) == pytest.approx(fc, rel=0.06)
+    with pytest.raises(ValueError, match="Corey"):
+        settling.dietrich_natural_velocity(4e-3, 0.1)
+    with pytest.raises(ValueError, match="roundness"):
+        settling.dietrich_natural_velocity(4e-3, 0.7, 7.0)

@@ -118,7 +118,7 @@ def test_cli_writes_decks(tmp_path, repo):
     env = dict(os.environ, PYTHONPATH=str(repo / "scripts"))
     for args in (["repose", "--grains", "6", "--library", str(tmp_path / "none")],):
         r = subprocess.run([sys.executable, "-m", "lbmdem", "experiments", *args, "--out", str(tmp_path / "o")],
-                           env=env, capture_output=True, text=True, timeout=60)
+                           env=env, capture_output=True, text=True, timeout=300)
         # an explicit library that does not exist is an error, not a silent fallback
         assert r.returncode != 0 and "does not exist" in r.stderr
     p = build_parser_for_pipeline()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,6 +57,17 @@ def test_settling_pipeline_recovers_terminal_velocity_and_calibrates(tmp_path, l
     assert rows[0.7]["C_star"] == pytest.approx(rows[0.7]["C_D_settle"] * np.mean([e.S_f for e in lib]) / rows[0.7]["C_o"])
     assert 0.35 < res["calibration"]["Sk"] < 0.7
     assert any(p.endswith("settling_vs_sk.png") for p in res["figures"])
+    # each run carries Dietrich's natural-grain velocity for its d_o and S_f; 'dietrich' as the target
+    # is their mean over the distinct grains
+    from lbmdem.analysis.settling import dietrich_natural_velocity
+
+    runs = [r for r in res["runs"] if "error" not in r]
+    grains = {r["grain"]: (r["d_o"], r["S_f"]) for r in runs}
+    assert len(grains) == len(lib)
+    wd = np.mean([dietrich_natural_velocity(d, sf) for d, sf in grains.values()])
+    assert all(r["w_dietrich"] == pytest.approx(dietrich_natural_velocity(r["d_o"], r["S_f"])) for r in runs)
+    assert pipelines.resolve_target("dietrich", runs) == pytest.approx(wd) and pipelines.resolve_target(0.3, runs) == 0.3
+    assert rows[0.0]["w_dietrich_mean"] == pytest.approx(wd)
 
 
 def test_flume_pipeline_flux_bed_and_orientation(tmp_path, lib):
@@ -116,6 +128,18 @@ def test_flume_pipeline_flux_bed_and_orientation(tmp_path, lib):
     assert mp == pytest.approx(axes_bed.mean(0), abs=0.06)  # PDF bin centres: coarse check
     assert (tmp_path / "fl" / "analysis" / "orientation_pdfs.png").exists()
     assert (tmp_path / "fl" / "analysis" / "timelapse.pdf").exists()
+    # the CLI writes one run's analysis to --out itself, several runs' to --out/<run folder name>
+    from lbmdem.experiments.cli import build_parser_for_pipeline
+
+    ns = build_parser_for_pipeline().parse_args(["analyse", "flume", str(d.folder), "--out", str(tmp_path / "ana"),
+                                    "--t-from", "1.0"])
+    assert ns.func(ns) == 0
+    again = json.loads((tmp_path / "ana" / "results.json").read_text())
+    assert again["q_s"] == pytest.approx(res["q_s"]) and again["z_bed"] == pytest.approx(res["z_bed"])
+    from lbmdem.experiments.cli import _run_analysis_folder
+
+    assert _run_analysis_folder(None, "runs/S0.1", 2) is None
+    assert _run_analysis_folder("o", "runs/S0.1", 2) == Path("o") / "S0.1"
 
 
 def test_body_series_keeps_the_runs_bodies(tmp_path, lib):

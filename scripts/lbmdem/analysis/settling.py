@@ -114,13 +114,32 @@ def reynolds(w: F | float, d: F | float, nu: float = 1e-6) -> F:
 def dietrich_velocity(d: float, rho_s: float = 2471.0, rho_f: float = 1000.0, nu: float = 1e-6,
                       g: float = G) -> float:
     """Settling velocity of a smooth sphere, Dietrich (1982) eq. 8 (CSF = 1, P = 6)."""
+    return dietrich_natural_velocity(d, 1.0, 6.0, rho_s, rho_f, nu, g)
+
+
+def dietrich_natural_velocity(d: float, csf: float, roundness: float = 3.5, rho_s: float = 2471.0,
+                              rho_f: float = 1000.0, nu: float = 1e-6, g: float = G) -> float:
+    """Settling velocity of a natural grain, Dietrich (1982) eqs. 8-10 (Water Resour. Res. 18, 1615).
+
+    d: nominal (volume-equivalent) diameter; csf: Corey shape factor (0.2-1);
+    roundness: Powers roundness P (2 angular .. 6 perfectly round; 3.5 typical
+    of natural sediment, Dietrich's choice for natural grains).  CSF = 1, P = 6
+    is the sphere curve (R2 = 0, R3 = 1 exactly).
+    """
+    if not 0.2 <= csf <= 1.0:
+        raise ValueError(f"Corey shape factor {csf:g} outside Dietrich's (1982) range 0.2-1")
+    if not 2.0 <= roundness <= 6.0:
+        raise ValueError(f"Powers roundness {roundness:g} outside Dietrich's (1982) range 2-6")
     R = (rho_s - rho_f) / rho_f
     dstar = R * g * d**3 / nu**2
     if not 0.05 <= dstar <= 5e9:
         raise ValueError(f"D* = {dstar:.3g} outside the Dietrich (1982) fit range")
     x = np.log10(dstar)
-    logw = -3.76715 + 1.92944 * x - 0.09815 * x**2 - 0.00575 * x**3 + 0.00056 * x**4
-    wstar = 10.0**logw
+    r1 = -3.76715 + 1.92944 * x - 0.09815 * x**2 - 0.00575 * x**3 + 0.00056 * x**4  # eq. 8, size
+    r2 = (np.log10(1.0 - (1.0 - csf) / 0.85) - (1.0 - csf) ** 2.3 * np.tanh(x - 4.6)
+          + 0.3 * (0.5 - csf) * (1.0 - csf) ** 2.0 * (x - 4.6))  # eq. 9, shape
+    r3 = (0.65 - csf / 2.83 * np.tanh(x - 4.6)) ** (1.0 + (3.5 - roundness) / 2.5)  # eq. 10, roundness
+    wstar = r3 * 10.0 ** (r1 + r2)
     return float((wstar * R * g * nu) ** (1.0 / 3.0))
 
 

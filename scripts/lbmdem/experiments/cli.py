@@ -200,7 +200,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lbmdem.analysis.calibration import calibrate_sk_table
-    from lbmdem.experiments.pipelines import analyse_settling, sweep_resolution
+    from lbmdem.experiments.pipelines import analyse_settling, resolve_target, sweep_resolution
 
     if args.runs:
         res = analyse_settling(args.runs, Path(args.out or "calibration"), target=args.target)
@@ -217,7 +217,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for r in runs:
         if float(r["dx"]) == dx0:
             ws[sks.index(float(r["Sk"])), grains.index(str(r["grain"]))] = float(r["w_s"])
-    cal = calibrate_sk_table(sks, ws, args.target, args.target_err, n_boot=args.n_boot)
+    target = resolve_target(args.target, runs)
+    if target != args.target:
+        print(f"target: Dietrich (1982) natural-grain velocity of these {len(grains)} grains, {target:.4f} m/s")
+    cal = calibrate_sk_table(sks, ws, target, args.target_err, n_boot=args.n_boot)
     print(cal.summary())
     return 0
 
@@ -288,18 +291,39 @@ def cmd_transport(args: argparse.Namespace) -> int:
 def cmd_analyse(args: argparse.Namespace) -> int:
     from lbmdem.experiments import pipelines
 
-    if args.experiment == "repose":
-        for d in args.dirs:
-            r = pipelines.analyse_repose(d)
-            print(f"{d}: repose angle {r['angle_deg']:.1f} +/- {r['stderr_deg']:.1f} deg")
-    elif args.experiment == "settling":
+    if args.experiment == "settling":
         r = pipelines.analyse_settling(args.dirs, Path(args.out or "settling_analysis"), target=args.target)
         print(json.dumps(r["table"], indent=2))
-    else:
-        for d in args.dirs:
-            r = pipelines.analyse_flume(d, t_average_from=args.t_from)
+        return 0
+    for d in args.dirs:
+        out = _run_analysis_folder(args.out, d, len(args.dirs))
+        if args.experiment == "repose":
+            r = pipelines.analyse_repose(d, out)
+            print(f"{d}: repose angle {r['angle_deg']:.1f} +/- {r['stderr_deg']:.1f} deg")
+        else:
+            r = pipelines.analyse_flume(d, out, t_average_from=args.t_from)
             print(f"{d}: tau* = {r['tau_star']:.4f}, q* = {r['q_star']:.4g}")
     return 0
+
+
+def _velocity_or_dietrich(text: str) -> float | str:
+    if text.strip().lower() == "dietrich":
+        return "dietrich"
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a settling velocity in m/s or 'dietrich', got {text!r}") from None
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"target settling velocity must be > 0 m/s, got {text}")
+    return v
+
+
+def _run_analysis_folder(out: str | None, run: str, n_runs: int) -> Path | None:
+    """Where one run's analysis goes: RUN/analysis by default; --out itself for one run,
+    --out/<run folder name> for several."""
+    if out is None:
+        return None
+    return Path(out) if n_runs == 1 else Path(out) / Path(run).resolve().name
 
 
 def cmd_pipeline(args: argparse.Namespace) -> int:
@@ -421,7 +445,8 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     _common(p)
     p.add_argument("--study", choices=("resolution", "sk", "both"), default="both")
     p.add_argument("--sk", type=float, nargs="*", help="Sk values of the sweep (default from the scale)")
-    p.add_argument("--target", type=float, default=0.286, help="measured mean settling velocity (m/s)")
+    p.add_argument("--target", type=_velocity_or_dietrich, default=0.286,
+                   help="Sk calibration target: measured mean settling velocity (m/s) or 'dietrich' (see calibrate-sk)")
     p.add_argument("--bulk-tau", type=float,
                    help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's, 0 = off); "
                         "use the flume's value to calibrate Sk with the flume's fluid model (docs/coupling.md)")
@@ -430,7 +455,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p = sub.add_parser("calibrate-sk", help="Sk from a target settling velocity (Brent + bootstrap over grains)")
     p.add_argument("results", nargs="?", help="results.json of `experiments analyse settling`")
     p.add_argument("--runs", nargs="*", help="settling run folders instead of a results file")
-    p.add_argument("--target", type=float, default=0.286, help="target mean settling velocity (m/s)")
+    p.add_argument("--target", type=_velocity_or_dietrich, default=0.286,
+                   help="target mean settling velocity (m/s), or 'dietrich': the mean Dietrich (1982) natural-grain "
+                        "velocity (P = 3.5) of the swept grains, when no measurement of them exists")
     p.add_argument("--target-err", type=float, default=0.0, help="standard error of the target (m/s)")
     p.add_argument("--n-boot", type=int, default=2000)
     p.add_argument("--out")
@@ -466,8 +493,10 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p = sub.add_parser("analyse", help="analysis and plots of existing runs")
     p.add_argument("experiment", choices=("repose", "settling", "flume"))
     p.add_argument("dirs", nargs="+")
-    p.add_argument("--out")
-    p.add_argument("--target", type=float, default=0.286)
+    p.add_argument("--out", help="analysis folder (default RUN/analysis; with several runs, OUT/<run folder name>; "
+                                 "settling: one folder for the set, default settling_analysis)")
+    p.add_argument("--target", type=_velocity_or_dietrich, default=0.286,
+                   help="settling: Sk calibration target (m/s) or 'dietrich'")
     p.add_argument("--t-from", type=float, default=10.0)
     p.set_defaults(func=cmd_analyse)
 

@@ -163,9 +163,36 @@ def sweep_resolution(runs: Sequence[dict[str, object]]) -> float:
     return max(by, key=lambda dx: (len(by[dx]), dx))
 
 
-def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: float = 0.286,
+def dietrich_target(runs: Sequence[dict[str, object]], roundness: float = 3.5) -> float:
+    """Mean Dietrich (1982) natural-grain settling velocity of the distinct grains of ``runs``.
+
+    The calibration target when no measurement of these very grains exists:
+    each grain's nominal diameter d_o and Corey shape factor S_f, Powers
+    roundness 3.5 (natural sediment).
+    """
+    grains = {str(r["grain"]): (float(r["d_o"]), float(r["S_f"])) for r in runs}  # type: ignore[arg-type]
+    if not grains:
+        raise ValueError("no settling runs to take a Dietrich target from")
+    return float(np.mean([settling.dietrich_natural_velocity(d, sf, roundness) for d, sf in grains.values()]))
+
+
+def resolve_target(target: float | str, runs: Sequence[dict[str, object]]) -> float:
+    """A calibration target in m/s: a number, or 'dietrich' for dietrich_target() of the dx0 runs."""
+    if isinstance(target, str):
+        if target.strip().lower() == "dietrich":
+            dx0 = sweep_resolution(runs)
+            return dietrich_target([r for r in runs if float(r["dx"]) == dx0])  # type: ignore[arg-type]
+        return float(target)
+    return float(target)
+
+
+def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: float | str = 0.286,
                      method: str = "dietrich") -> dict[str, object]:
-    """Terminal velocities of all runs, grouped by (dx, Sk); C_D,settle, C_o, C*; Sk calibration when possible."""
+    """Terminal velocities of all runs, grouped by (dx, Sk); C_D,settle, C_o, C*; Sk calibration when possible.
+
+    Every run also gets ``w_dietrich``, Dietrich's (1982) natural-grain velocity
+    for its d_o and S_f (P = 3.5); ``target`` is a velocity or 'dietrich'.
+    """
     out = Path(out)
     runs = []
     seen: set[tuple[str, float, float]] = set()
@@ -180,6 +207,8 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
         except (FileNotFoundError, ValueError, KeyError) as exc:
             runs.append({"folder": str(f), "error": str(exc)})
     ok = [r for r in runs if "error" not in r]
+    for r in ok:
+        r["w_dietrich"] = settling.dietrich_natural_velocity(float(r["d_o"]), float(r["S_f"]))  # type: ignore[arg-type]
     groups: dict[tuple[float, float], list[dict[str, object]]] = {}
     for r in ok:
         groups.setdefault((float(r["dx"]), float(r["Sk"])), []).append(r)  # type: ignore[arg-type]
@@ -191,7 +220,8 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
         cs = settling.c_star(float(w.mean()), float(d.mean()), float(sf.mean()), method=method)
         table.append({"dx": dx, "Sk": sk, "n": len(rs), "w_s_mean": float(w.mean()),
                       "w_s_sem": float(w.std(ddof=1) / np.sqrt(w.size)) if w.size > 1 else float("nan"),
-                      "C_D_settle": cs.C_D_settle, "C_o": cs.C_o, "w_o": cs.w_o, "C_star": cs.C_star, "Re": cs.Re})
+                      "C_D_settle": cs.C_D_settle, "C_o": cs.C_o, "w_o": cs.w_o, "C_star": cs.C_star, "Re": cs.Re,
+                      "w_dietrich_mean": float(np.mean([float(r["w_dietrich"]) for r in rs]))})  # type: ignore[arg-type]
     figs: list[str] = []
     if ok:
         curves = {f"{r['grain']} dx={float(r['dx']) * 1e3:g}mm Sk={r['Sk']}": (np.array(r["t"]), np.array(r["z"]))
@@ -208,6 +238,7 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
     # Sk sweep at the coarsest dx present: calibrate
     if ok:
         dx0 = sweep_resolution(ok)
+        target = resolve_target(target, ok)
         sweep = sorted({float(r["Sk"]) for r in ok if float(r["dx"]) == dx0})  # type: ignore[arg-type]
         if len(sweep) > 1:
             rows = [row for row in table if row["dx"] == dx0]
