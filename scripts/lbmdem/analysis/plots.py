@@ -74,6 +74,7 @@ def plot_settling_curves(curves: Mapping[str, tuple[F, F]], stem: str | Path, w_
 
 def plot_settling_vs(x: Sequence[float], ws: Sequence[float], err: Sequence[float] | None, stem: str | Path,
                      xlabel: str, paper: Sequence[float] | None = None, target: float | None = 0.286,
+                     target_label: str = "experiments",
                      xlog: bool = False) -> list[Path]:
     """Mean settling velocity vs resolution or vs Sk (paper Tables 2, 3)."""
     fig, ax = plt.subplots(figsize=(5, 3.5))
@@ -81,7 +82,7 @@ def plot_settling_vs(x: Sequence[float], ws: Sequence[float], err: Sequence[floa
     if paper is not None:
         ax.plot(x[: len(paper)], paper, "s--", mfc="none", label="Zhang et al. 2023")
     if target is not None:
-        ax.axhline(target, color="0.4", ls=":", label=f"experiments {target} m/s")
+        ax.axhline(target, color="0.4", ls=":", label=f"{target_label} {target:.3f} m/s")
     if xlog:
         ax.set_xscale("log")
     ax.set_xlabel(xlabel)

@@ -238,13 +238,15 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
     # Sk sweep at the coarsest dx present: calibrate
     if ok:
         dx0 = sweep_resolution(ok)
+        target_label = "Dietrich (1982), these grains" if str(target).strip().lower() == "dietrich" else "experiments"
         target = resolve_target(target, ok)
         sweep = sorted({float(r["Sk"]) for r in ok if float(r["dx"]) == dx0})  # type: ignore[arg-type]
         if len(sweep) > 1:
             rows = [row for row in table if row["dx"] == dx0]
             figs += [str(p) for p in plots.plot_settling_vs([row["Sk"] for row in rows], [row["w_s_mean"] for row in rows],
                                                             [row["w_s_sem"] for row in rows], out / "settling_vs_sk",
-                                                            "shrinkage coefficient Sk (-)", target=target)]
+                                                            "shrinkage coefficient Sk (-)", target=target,
+                                                            target_label=target_label)]
             grains = sorted({str(r["grain"]) for r in ok if float(r["dx"]) == dx0})
             ws = np.full((len(sweep), len(grains)), np.nan)
             for r in ok:
