@@ -188,7 +188,7 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
   for (int r = 0; r < repeats; ++r) {
     for (std::size_t j = 0; j < nv; ++j) {
       const std::size_t k = (j + static_cast<std::size_t>(r)) % nv;  // rotate the order
-        MPI_Barrier(MPI_COMM_WORLD);
+      MPI_Barrier(MPI_COMM_WORLD);
       const double a = MPI_Wtime(), ca = cpu_seconds();
       for (int s = 0; s < steps[k]; ++s) step(k);
       const double ct = max_over_ranks(cpu_seconds() - ca);

@@ -200,7 +200,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lbmdem.analysis.calibration import calibrate_sk_table
-    from lbmdem.experiments.pipelines import analyse_settling, resolve_target, sweep_resolution
+    from lbmdem.experiments.pipelines import analyse_settling, is_dietrich_target, resolve_target, sweep_resolution
 
     if args.runs:
         res = analyse_settling(args.runs, Path(args.out or "calibration"), target=args.target)
@@ -218,7 +218,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if float(r["dx"]) == dx0:
             ws[sks.index(float(r["Sk"])), grains.index(str(r["grain"]))] = float(r["w_s"])
     target = resolve_target(args.target, runs)
-    if target != args.target:
+    if is_dietrich_target(args.target):
         print(f"target: Dietrich (1982) natural-grain velocity of these {len(grains)} grains, {target:.4f} m/s")
     cal = calibrate_sk_table(sks, ws, target, args.target_err, n_boot=args.n_boot)
     print(cal.summary())
@@ -307,7 +307,9 @@ def cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _velocity_or_dietrich(text: str) -> float | str:
-    if text.strip().lower() == "dietrich":
+    from lbmdem.experiments.pipelines import is_dietrich_target
+
+    if is_dietrich_target(text):
         return "dietrich"
     try:
         v = float(text)

@@ -176,13 +176,16 @@ def dietrich_target(runs: Sequence[dict[str, object]], roundness: float = 3.5) -
     return float(np.mean([settling.dietrich_natural_velocity(d, sf, roundness) for d, sf in grains.values()]))
 
 
+def is_dietrich_target(target: float | str) -> bool:
+    """True for the calibration target 'dietrich' (any case), see resolve_target()."""
+    return isinstance(target, str) and target.strip().lower() == "dietrich"
+
+
 def resolve_target(target: float | str, runs: Sequence[dict[str, object]]) -> float:
     """A calibration target in m/s: a number, or 'dietrich' for dietrich_target() of the dx0 runs."""
-    if isinstance(target, str):
-        if target.strip().lower() == "dietrich":
-            dx0 = sweep_resolution(runs)
-            return dietrich_target([r for r in runs if float(r["dx"]) == dx0])  # type: ignore[arg-type]
-        return float(target)
+    if is_dietrich_target(target):
+        dx0 = sweep_resolution(runs)
+        return dietrich_target([r for r in runs if float(r["dx"]) == dx0])  # type: ignore[arg-type]
     return float(target)
 
 
@@ -238,7 +241,7 @@ def analyse_settling(folders: Sequence[str | Path], out: str | Path, target: flo
     # Sk sweep at the coarsest dx present: calibrate
     if ok:
         dx0 = sweep_resolution(ok)
-        target_label = "Dietrich (1982), these grains" if str(target).strip().lower() == "dietrich" else "experiments"
+        target_label = "Dietrich (1982), these grains" if is_dietrich_target(target) else "experiments"
         target = resolve_target(target, ok)
         sweep = sorted({float(r["Sk"]) for r in ok if float(r["dx"]) == dx0})  # type: ignore[arg-type]
         if len(sweep) > 1:
