@@ -73,7 +73,6 @@ struct Sim {
     copy_periodic_ghosts(lat, periodic);
     apply_face_boundaries(lat, faces, global, params.force);
     stream_collide(lat, params, diag);
-    lat.swap_buffers();
   }
 };
 

@@ -206,7 +206,6 @@ Result run(int nbodies, double shrink, int steps, const std::vector<Grain> &libr
     cpl.before_collide(ctx);
     const auto t3 = Clock::now();
     stream_collide(lat, cp, &diag);
-    lat.swap_buffers();
     const auto t4 = Clock::now();
     advance_scene(scene, n[0]);
     if (step < warmup) continue;

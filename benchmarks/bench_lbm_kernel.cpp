@@ -1,34 +1,36 @@
-// Benchmark driver for the D3Q19 core: full time step (halo exchange, box-face
-// walls, fused stream-collide kernel) on the lattices of interest, plus a
-// STREAM-like bandwidth measurement with the kernel's access pattern, giving
-// the bandwidth-limit MLUPS. A measurement, not a test: prints figures.
+// Benchmark driver for the D3Q19 core: the full time step as FluidSolver runs
+// it (halo exchange, box-face walls, in-place AA kernel) on the lattices of
+// interest, in double and single precision storage, plus STREAM-like
+// bandwidth measurements giving the bandwidth-limit MLUPS. A measurement, not
+// a test: prints figures.
 //
 //   mpirun -np R bench_lbm_kernel [--cases periodic,flume,stream] [--repeats 5]
 //                                 [--seconds 0.6] [--size 128]
+//                                 [--variants trt,trt_les,bgk,trt_les_bulk]
+//                                 [--precision double,single]
 //
 // Cases
 //   periodic: N^3 fully periodic box (N = --size, default 128); no body force
 //             (the set-up lbmpy is compared on).
-//   Variants (all variants of a case run interleaved on one lattice, see
-//   run_lbm): trt, trt_les (Smagorinsky C = 0.1), bgk with the 5-population
-//   halo (HaloMode::kInward, what FluidSolver uses for the pure fluid);
-//   trt_all: TRT with the full halo (HaloMode::kAll); *_bulk: with the Dellar
-//   (2001) bulk relaxation bulk_tau = 1; *_nt: the same with streaming
-//   (non-temporal) stores for dst (CollisionParams::streaming_stores).
 //   flume:    240 x 300 x 22, periodic x, Navier-slip y walls (b = 2),
-//             no-slip bottom, free-slip top, body force along x; TRT, TRT+LES.
-//   stream:   bandwidth of (a) STREAM copy and triad on large arrays and
+//             no-slip bottom, free-slip top, body force along x.
+//   Variants (each on its own FluidSolver, all interleaved, see run_lbm):
+//   trt, trt_les (Smagorinsky C = 0.1), bgk, bgk_les, *_bulk: with the
+//   Dellar (2001) bulk relaxation bulk_tau = 1; each in every --precision.
+//   stream:   bandwidth of (a) STREAM copy and triad on large arrays,
 //             (b) "copy19": dst[i][c] = src[i][c - off_i] for the 19
-//             directions, in chunks of 128 cells (19 read + 19 write streams,
-//             the kernel's pattern), with ordinary and with non-temporal
-//             stores. All ranks run concurrently; bandwidth is the sum.
-// Timing: a few warm-up steps, then --repeats repeats of as many steps as fit
-// in --seconds (estimated from the warm-up); MLUPS of a repeat =
+//             directions, in chunks of 128 cells (the two-grid pattern), and
+//             (c) "inplace19" / "inplace19_f32": 19 arrays read and written
+//             back in place (the AA pattern: 2 x 19 x 8 resp. 4 bytes per
+//             node, no write-allocate). All ranks run concurrently;
+//             bandwidth is the sum.
+// Timing: a few warm-up steps, then --repeats repeats of as many steps (an
+// even number: whole AA pairs) as fit in --seconds; MLUPS of a repeat =
 // nodes * steps / (slowest rank's time); the median over repeats is printed.
 //
 // Output: a human-readable table and one machine-readable line per result:
-//   BENCH {"kind": "lbm", "case": ..., "variant": ..., "ranks": ..., ...}
-//   BENCH {"kind": "stream", "test": ..., "ranks": ..., "GBps": ...}
+//   BENCH {"kind": "lbm", "case": ..., "variant": ..., "precision": ..., "ranks": ..., ...}
+//   BENCH {"kind": "stream", "test": ..., "ranks": ..., "GBps": ..., "bytes_per_node": ...}
 // (parsed by benchmarks/bench_fluid.py).
 #include <mpi.h>
 
@@ -51,6 +53,8 @@
 #include "lbm_decomposition.h"
 #include "lbm_halo.h"
 #include "lbm_lattice.h"
+#include "lbm_solver.h"
+#include <memory>
 
 using namespace lbm;
 
@@ -107,80 +111,70 @@ struct Variant {
   std::string name;
   CollisionModel model;
   double les_cs;
-  HaloMode halo;
-  bool streaming = false;  // CollisionParams::streaming_stores for this variant
   double bulk_tau = 0.0;  // Dellar (2001) bulk relaxation, 0 = off
+  Precision precision = Precision::kDouble;
 };
+
+const char *precision_name(Precision p) { return p == Precision::kSingle ? "single" : "double"; }
 
 struct LbmResult {
   double mlups_median = 0, mlups_min = 0, mlups_max = 0;
   double mlups_cpu = 0;  // median of nodes * steps / (slowest rank's CPU time)
   double kernel_share = 0, halo_share = 0, walls_share = 0;
   int steps = 0, repeats = 0;
-  long long halo_bytes = 0;
 };
 
-// All variants of one case on ONE lattice, interleaved: repeat r runs every
-// variant once (in rotating order) before repeat r+1, so a change of the
-// machine's load hits all variants alike and the ratios between variants are
-// meaningful even on a shared machine. (The lattice state is shared; the
-// flow is a smooth decaying shear, so no variant perturbs another's timing.)
+// All variants of one case, each on its own FluidSolver (the shipped step:
+// halo exchange, box-face walls, in-place kernel), interleaved: repeat r runs
+// every variant once (in rotating order) before repeat r+1, so a change of
+// the machine's load hits all variants alike and the ratios between variants
+// are meaningful even on a shared machine. The flow is a smooth decaying
+// shear.
 std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &vs, int repeats, double seconds) {
   int grid[3] = {1, 1, 1};
   choose_grid(cs.N, g_size, grid);
   const BlockDecomposition b = decompose_uniform(cs.N, grid, cs.periodic, MPI_COMM_WORLD);
-  Lattice lat(b.local_nodes[0], b.local_nodes[1], b.local_nodes[2], b.offset);
   const double pi = 3.14159265358979323846;
-  for (int z = 0; z < lat.nz(); ++z)
-    for (int y = 0; y < lat.ny(); ++y)
-      for (int x = 0; x < lat.nx(); ++x) {
-        const double gx = x + b.offset[0] + 0.5, gy = y + b.offset[1] + 0.5, gz = z + b.offset[2] + 0.5;
-        const double u[3] = {0.05 * std::sin(2 * pi * gx / cs.N[0]) * std::cos(2 * pi * gy / cs.N[1]),
-                             -0.05 * std::cos(2 * pi * gx / cs.N[0]) * std::sin(2 * pi * gy / cs.N[1]),
-                             0.01 * std::sin(2 * pi * gz / cs.N[2])};
-        lat.set_equilibrium(lat.cell(x, y, z), 1.0, u);
-      }
-  HaloExchange halo_all(b, HaloMode::kAll), halo_in(b, HaloMode::kInward);
-  mark_wall_ghosts(lat, cs.faces, b.is_global_face);
-  halo_all.exchange_node_types(lat);
-  bool any_wall = false;
-  for (int d = 0; d < 3; ++d) any_wall = any_wall || !cs.periodic[d];
-
   const std::size_t nv = vs.size();
-  std::vector<CollisionParams> ps(nv);
+  std::vector<std::unique_ptr<FluidSolver>> solvers;
   for (std::size_t k = 0; k < nv; ++k) {
-    ps[k].model = vs[k].model;
-    ps[k].tau = 0.53;
-    ps[k].smagorinsky_cs = vs[k].les_cs;
-    ps[k].bulk_tau = vs[k].bulk_tau;
-    ps[k].streaming_stores = vs[k].streaming;
-    for (int d = 0; d < 3; ++d) ps[k].force[d] = cs.force[d];
+    SolverParams sp;
+    for (int d = 0; d < 3; ++d) {
+      sp.box_lo[d] = 0.0;
+      sp.box_hi[d] = cs.N[d];
+      sp.body_acceleration_si[d] = cs.force[d];  // units dx = dt = rho = 1
+    }
+    sp.units = UnitConverter(1.0, 1.0, 1.0);
+    sp.collision.model = vs[k].model;
+    sp.collision.tau = 0.53;
+    sp.collision.smagorinsky_cs = vs[k].les_cs;
+    sp.collision.bulk_tau = vs[k].bulk_tau;
+    sp.faces = cs.faces;
+    sp.check_every = 0;
+    sp.precision = vs[k].precision;
+    solvers.push_back(std::make_unique<FluidSolver>(b, sp));
+    Lattice &lat = solvers.back()->lattice();
+    for (int z = 0; z < lat.nz(); ++z)
+      for (int y = 0; y < lat.ny(); ++y)
+        for (int x = 0; x < lat.nx(); ++x) {
+          const double gx = x + b.offset[0] + 0.5, gy = y + b.offset[1] + 0.5, gz = z + b.offset[2] + 0.5;
+          const double u[3] = {0.05 * std::sin(2 * pi * gx / cs.N[0]) * std::cos(2 * pi * gy / cs.N[1]),
+                               -0.05 * std::cos(2 * pi * gx / cs.N[0]) * std::sin(2 * pi * gy / cs.N[1]),
+                               0.01 * std::sin(2 * pi * gz / cs.N[2])};
+          lat.set_equilibrium(lat.cell(x, y, z), 1.0, u);
+        }
   }
-  std::vector<double> t_halo(nv, 0), t_walls(nv, 0), t_kernel(nv, 0);
-  auto step = [&](std::size_t k) {
-    HaloExchange &halo = vs[k].halo == HaloMode::kAll ? halo_all : halo_in;
-    double t0 = MPI_Wtime();
-    halo.exchange(lat);
-    double t1 = MPI_Wtime();
-    if (any_wall) apply_face_boundaries(lat, cs.faces, b.is_global_face, ps[k].force);
-    double t2 = MPI_Wtime();
-    stream_collide(lat, ps[k], nullptr);
-    lat.swap_buffers();
-    double t3 = MPI_Wtime();
-    t_halo[k] += t1 - t0;
-    t_walls[k] += t2 - t1;
-    t_kernel[k] += t3 - t2;
-  };
   // warm-up and step-count estimate per variant
   std::vector<int> steps(nv);
   for (std::size_t k = 0; k < nv; ++k) {
     MPI_Barrier(MPI_COMM_WORLD);
     double t0 = MPI_Wtime();
-    for (int s = 0; s < 3; ++s) step(k);
-    const double per_step = max_over_ranks((MPI_Wtime() - t0) / 3);
-    steps[k] = std::max(3, static_cast<int>(seconds / std::max(per_step, 1e-6)));
+    for (int s = 0; s < 4; ++s) solvers[k]->step();
+    const double per_step = max_over_ranks((MPI_Wtime() - t0) / 4);
+    steps[k] = std::max(4, static_cast<int>(seconds / std::max(per_step, 1e-6)));
+    steps[k] += steps[k] % 2;  // whole even/odd pairs
     MPI_Bcast(&steps[k], 1, MPI_INT, 0, MPI_COMM_WORLD);
-    t_halo[k] = t_walls[k] = t_kernel[k] = 0;
+    solvers[k]->reset_timing();
   }
 
   const double nodes = static_cast<double>(b.global_node_count());
@@ -190,7 +184,7 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
       const std::size_t k = (j + static_cast<std::size_t>(r)) % nv;  // rotate the order
       MPI_Barrier(MPI_COMM_WORLD);
       const double a = MPI_Wtime(), ca = cpu_seconds();
-      for (int s = 0; s < steps[k]; ++s) step(k);
+      for (int s = 0; s < steps[k]; ++s) solvers[k]->step();
       const double ct = max_over_ranks(cpu_seconds() - ca);
       const double t = max_over_ranks(MPI_Wtime() - a);
       mlups[k].push_back(nodes * steps[k] / t / 1e6);
@@ -204,13 +198,13 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
     res.mlups_median = median(mlups[k]);
     res.mlups_min = *std::min_element(mlups[k].begin(), mlups[k].end());
     res.mlups_max = *std::max_element(mlups[k].begin(), mlups[k].end());
-    const double total = t_halo[k] + t_walls[k] + t_kernel[k];
-    res.kernel_share = max_over_ranks(t_kernel[k] / total);
-    res.halo_share = max_over_ranks(t_halo[k] / total);
-    res.walls_share = max_over_ranks(t_walls[k] / total);
+    const StepTiming &t = solvers[k]->timing();
+    const double total = t.total();
+    res.kernel_share = max_over_ranks(t.kernel / total);
+    res.halo_share = max_over_ranks(t.halo / total);
+    res.walls_share = max_over_ranks(t.walls / total);
     res.steps = steps[k];
     res.repeats = repeats;
-    res.halo_bytes = (vs[k].halo == HaloMode::kAll ? halo_all : halo_in).bytes_per_exchange();
   }
   return out;
 }
@@ -262,6 +256,19 @@ void copy19(double *const *src, double *const *dst, const std::ptrdiff_t *off, s
 #endif
 }
 
+// In place: a[i][c] = a[i][c] * k + 1e-9 over 19 arrays in chunks of 128 cells.
+template <class T>
+void inplace19(T *const *a, std::size_t begin, std::size_t end) {
+  constexpr std::size_t kChunk = 128;
+  for (std::size_t c0 = begin; c0 < end; c0 += kChunk) {
+    const std::size_t c1 = std::min(end, c0 + kChunk);
+    for (int i = 0; i < kQ; ++i) {
+      T *__restrict d = a[i];
+      for (std::size_t c = c0; c < c1; ++c) d[c] = d[c] * T(0.999999) + T(1e-9);
+    }
+  }
+}
+
 struct StreamResult {
   std::string test;
   double gbps;
@@ -308,7 +315,16 @@ std::vector<StreamResult> run_stream(const int N[3], int repeats) {
     out.push_back({name, median(bw), median(bwc), per_node});
   };
   measure("copy19", [&]() { copy19<false>(sp, dp, off, begin, end); }, sweep_bytes, 2.0 * kQ * 8);
-  measure("copy19_nt", [&]() { copy19<true>(sp, dp, off, begin, end); }, sweep_bytes, 2.0 * kQ * 8);
+  // the in-place (AA) pattern: 19 arrays read and written back at the same
+  // cells, no write-allocate traffic; double and float
+  measure("inplace19", [&]() { inplace19(sp, begin, end); }, sweep_bytes, 2.0 * kQ * 8);
+  {
+    std::vector<float *> fp(kQ);
+    for (int i = 0; i < kQ; ++i) fp[i] = reinterpret_cast<float *>(dp[i]);  // 2x the cells fit
+    for (int i = 0; i < kQ; ++i)
+      for (std::size_t c = 0; c < end; ++c) fp[i][c] = 1.0f;
+    measure("inplace19_f32", [&]() { inplace19(fp.data(), begin, end); }, sweep_bytes / 2, 2.0 * kQ * 4);
+  }
 
   // classic STREAM copy / triad on three long arrays (~ same footprint)
   const std::size_t n = cells * 12;
@@ -337,7 +353,8 @@ int main(int argc, char **argv) {
   std::string cases = "periodic,flume,stream";
   int repeats = 5, size = 128;
   double seconds = 0.6;
-  std::string variants = "trt_all,trt,trt_nt,trt_les,trt_les_nt,bgk,bgk_nt";
+  std::string variants = "trt,trt_les,bgk,trt_les_bulk";
+  std::string precisions = "double,single";
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     auto next = [&]() -> std::string {
@@ -349,13 +366,15 @@ int main(int argc, char **argv) {
     };
     if (arg == "--cases") cases = next();
     else if (arg == "--variants") variants = next();
+    else if (arg == "--precision") precisions = next();
     else if (arg == "--repeats") repeats = std::max(1, std::atoi(next().c_str()));
     else if (arg == "--seconds") seconds = std::atof(next().c_str());
     else if (arg == "--size") size = std::max(4, std::atoi(next().c_str()));
     else {
       if (g_rank == 0)
         std::fprintf(stderr,
-                     "usage: bench_lbm_kernel [--cases periodic,flume,stream] [--variants trt_all,trt,trt_nt,trt_les,trt_les_nt,bgk,bgk_nt,trt_bulk,trt_les_bulk] "
+                     "usage: bench_lbm_kernel [--cases periodic,flume,stream] "
+                     "[--variants trt,trt_les,bgk,bgk_les,trt_bulk,trt_les_bulk] [--precision double,single] "
                      "[--repeats R] [--seconds S] [--size N]\n");
       MPI_Finalize();
       return arg == "--help" ? 0 : 2;
@@ -375,29 +394,26 @@ int main(int argc, char **argv) {
     c.faces.face[5].type = FaceType::kFreeSlip;
     specs.push_back(c);
   }
-  // trt/trt_les/bgk use the 5-population halo (HaloMode::kInward), as
-  // FluidSolver does for the pure fluid; trt_all is TRT with the full halo;
-  // *_nt: the same with streaming (non-temporal) stores for dst.
+  // The step FluidSolver runs for the pure fluid (5-population halo where it
+  // suffices, lbm_halo.h); each variant in every precision of --precision.
   const std::vector<Variant> all_variants = {
-      {"trt_all", CollisionModel::kTRT, 0.0, HaloMode::kAll, false},
-      {"trt", CollisionModel::kTRT, 0.0, HaloMode::kInward, false},
-      {"trt_nt", CollisionModel::kTRT, 0.0, HaloMode::kInward, true},
-      {"trt_les", CollisionModel::kTRT, 0.1, HaloMode::kInward, false},
-      {"trt_les_nt", CollisionModel::kTRT, 0.1, HaloMode::kInward, true},
-      {"bgk", CollisionModel::kBGK, 0.0, HaloMode::kInward, false},
-      {"bgk_nt", CollisionModel::kBGK, 0.0, HaloMode::kInward, true},
-      {"trt_bulk", CollisionModel::kTRT, 0.0, HaloMode::kInward, false, 1.0},
-      {"trt_les_bulk", CollisionModel::kTRT, 0.1, HaloMode::kInward, false, 1.0}};
+      {"trt", CollisionModel::kTRT, 0.0},          {"trt_les", CollisionModel::kTRT, 0.1},
+      {"bgk", CollisionModel::kBGK, 0.0},          {"bgk_les", CollisionModel::kBGK, 0.1},
+      {"trt_bulk", CollisionModel::kTRT, 0.0, 1.0}, {"trt_les_bulk", CollisionModel::kTRT, 0.1, 1.0}};
 
   if (g_rank == 0)
-    std::printf("%-18s %-10s %5s %9s %9s %9s %9s %7s %6s %6s\n", "case", "variant", "ranks", "MLUPS", "min", "max",
+    std::printf("%-18s %-12s %-6s %5s %9s %9s %9s %9s %7s %6s %6s\n", "case", "variant", "prec", "ranks", "MLUPS", "min", "max",
                 "MLUPS/cpu", "kernel%", "halo%", "walls%");
   for (const CaseSpec &cs : specs) {
     std::vector<Variant> vs;
     for (const Variant &v : all_variants) {
       if (!has(variants, v.name)) continue;
-      if (v.model == CollisionModel::kBGK && cs.name.rfind("flume", 0) == 0) continue;
-      vs.push_back(v);
+      for (Precision p : {Precision::kDouble, Precision::kSingle}) {
+        if (!has(precisions, precision_name(p))) continue;
+        Variant w = v;
+        w.precision = p;
+        vs.push_back(w);
+      }
     }
     if (vs.empty()) continue;
     const std::vector<LbmResult> rs = run_lbm(cs, vs, repeats, seconds);
@@ -405,16 +421,16 @@ int main(int argc, char **argv) {
       const Variant &v = vs[k];
       const LbmResult &r = rs[k];
       if (g_rank == 0) {
-        std::printf("%-18s %-10s %5d %9.2f %9.2f %9.2f %9.2f %7.1f %6.1f %6.1f\n", cs.name.c_str(), v.name.c_str(),
-                    g_size, r.mlups_median, r.mlups_min, r.mlups_max, r.mlups_cpu, 100 * r.kernel_share, 100 * r.halo_share,
+        std::printf("%-18s %-12s %-6s %5d %9.2f %9.2f %9.2f %9.2f %7.1f %6.1f %6.1f\n", cs.name.c_str(),
+                    v.name.c_str(), precision_name(v.precision), g_size, r.mlups_median, r.mlups_min, r.mlups_max, r.mlups_cpu, 100 * r.kernel_share, 100 * r.halo_share,
                     100 * r.walls_share);
         std::printf(
-            "BENCH {\"kind\": \"lbm\", \"case\": \"%s\", \"variant\": \"%s\", \"ranks\": %d, \"nodes\": %lld, "
+            "BENCH {\"kind\": \"lbm\", \"case\": \"%s\", \"variant\": \"%s\", \"precision\": \"%s\", \"ranks\": %d, \"nodes\": %lld, "
             "\"mlups\": %.4f, \"mlups_cpu\": %.4f, \"mlups_min\": %.4f, \"mlups_max\": %.4f, \"kernel_share\": %.4f, "
-            "\"halo_share\": %.4f, \"walls_share\": %.4f, \"steps\": %d, \"repeats\": %d, \"halo_bytes\": %lld}\n",
-            cs.name.c_str(), v.name.c_str(), g_size,
+            "\"halo_share\": %.4f, \"walls_share\": %.4f, \"steps\": %d, \"repeats\": %d}\n",
+            cs.name.c_str(), v.name.c_str(), precision_name(v.precision), g_size,
             static_cast<long long>(cs.N[0]) * cs.N[1] * cs.N[2], r.mlups_median, r.mlups_cpu, r.mlups_min, r.mlups_max,
-            r.kernel_share, r.halo_share, r.walls_share, r.steps, r.repeats, r.halo_bytes);
+            r.kernel_share, r.halo_share, r.walls_share, r.steps, r.repeats);
         std::fflush(stdout);
       }
     }

@@ -301,11 +301,11 @@ void ParticleCoupling::refill(FluidContext &ctx) {
   constexpr std::size_t kAhead = 4;
   for (std::size_t n = 0; n < covered_.size(); ++n) {
     if (n + kAhead < covered_.size())
-      for (int i = 0; i < kQ; ++i) __builtin_prefetch(&lat.src(i, covered_[n + kAhead].c));
+      for (int i = 0; i < kQ; ++i) __builtin_prefetch(lat.slot_address(lat.post_index(i, covered_[n + kAhead].c)));
     const SolidCell &s = covered_[n];
     double m = 0.0, j[3] = {0.0, 0.0, 0.0};
     for (int i = 0; i < kQ; ++i) {
-      const double f = lat.src(i, s.c);
+      const double f = lat.post(i, s.c);
       m += f;
       j[0] += kCx[i] * f;
       j[1] += kCy[i] * f;
@@ -369,7 +369,7 @@ void ParticleCoupling::refill(FluidContext &ctx) {
       const std::size_t c = s.c + lat.neighbour_offset(i);
       if (!valid_fluid(c)) continue;
       double r = 0.0;
-      for (int j = 0; j < kQ; ++j) r += lat.src(j, c);
+      for (int j = 0; j < kQ; ++j) r += lat.post_any(j, c);
       rho_sum += r;
       ++count;
       const double dot = (kCx[i] * nrm[0] + kCy[i] * nrm[1] + kCz[i] * nrm[2]) /
@@ -386,11 +386,11 @@ void ParticleCoupling::refill(FluidContext &ctx) {
       const std::size_t c = s.c + lat.neighbour_offset(best);
       double rn, un[3];
       lat.moments(c, force, rn, un);
-      for (int j = 0; j < kQ; ++j) fnew[j] += lat.src(j, c) - equilibrium(j, rn, un);
+      for (int j = 0; j < kQ; ++j) fnew[j] += lat.post_any(j, c) - equilibrium(j, rn, un);
     }
     double m = 0.0, jm[3] = {0.0, 0.0, 0.0};
     for (int j = 0; j < kQ; ++j) {
-      lat.src(j, s.c) = fnew[j];
+      lat.set_post(j, s.c, fnew[j]);
       m += fnew[j];
       jm[0] -= kCx[j] * fnew[j];
       jm[1] -= kCy[j] * fnew[j];
@@ -409,8 +409,6 @@ void ParticleCoupling::links(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
   const bool interp = options_.interpolated;
-  double *src = lat.src();
-  const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
   std::ptrdiff_t nbr[kQ];
   for (int i = 0; i < kQ; ++i) nbr[i] = lat.neighbour_offset(i);
@@ -527,11 +525,10 @@ void ParticleCoupling::links(FluidContext &ctx) {
       }
       if (!interp) q = 0.5;
       // the populations the population pass will read and write
-      __builtin_prefetch(src + static_cast<std::size_t>(ib) * N + cf);
-      __builtin_prefetch(src + static_cast<std::size_t>(i) * N + s.c, 1);
+      __builtin_prefetch(lat.slot_address(lat.post_index(ib, cf)));
+      __builtin_prefetch(lat.slot_address(lat.pull_index(i, cf)), 1);
       // the second value of the interpolation (address selected without a branch: q < 1/2 is unpredictable)
-      __builtin_prefetch(src + (q < 0.5 ? static_cast<std::size_t>(ib) * N + cf + nbr[i]
-                                        : static_cast<std::size_t>(i) * N + cf));
+      __builtin_prefetch(lat.slot_address(q < 0.5 ? lat.post_index(ib, cf + nbr[i]) : lat.post_index(i, cf)));
       // written in place: a local record copied in afterwards stalls on store forwarding
       const Instance &in = inst_[hit];
       const Body &bd = bodies_[b];
@@ -569,8 +566,6 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
   const double rw = options_.rho_wall;
   const bool gi = options_.galilean_correction;
   const bool mass_fix = options_.mass_conserving && options_.interpolated;
-  double *src = lat.src();
-  const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
   for (std::size_t l = 0; l < count; ++l) {
     const LinkRec &r = links_[l];
@@ -583,7 +578,7 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
     const double mw = 6.0 * kWeight[i] * rw * cu;
     const std::size_t cf = r.cf;
     const double q = r.q;
-    const double fout = src[static_cast<std::size_t>(ib) * N + cf];
+    const double fout = lat.post(ib, cf);
     double val;
     if (q < 0.5) {
       const std::size_t cff = cf + nbr[i];
@@ -591,18 +586,19 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
       // kFluid: owned fluid (owned particle-solid cells are kSolid); ghost
       // cells keep kGhost, so their particle flag decides
       if (t2 == kFluid || (t2 == kGhost && owner_[cff] < 0)) {
-        val = 2.0 * q * fout + (1.0 - 2.0 * q) * src[static_cast<std::size_t>(ib) * N + cff] + mw;
+        // post slot of ib at a ghost cff: cff + c_ib = cf, in the block in both phases
+        val = 2.0 * q * fout + (1.0 - 2.0 * q) * lat.post(ib, cff) + mw;
       } else {
         val = fout + mw;
         ++stats_.fallbacks;
       }
     } else {
       const double inv = 0.5 / q;
-      val = inv * fout + (1.0 - inv) * src[static_cast<std::size_t>(i) * N + cf] + inv * mw;
+      val = inv * fout + (1.0 - inv) * lat.post(i, cf) + inv * mw;
     }
-    src[static_cast<std::size_t>(i) * N + r.cs] = val;
+    lat.set_pull(i, cf, val);
     // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
-    if (mass_fix) src[cf] -= val - fout - mw;
+    if (mass_fix) lat.add_raw(lat.pull_index(0, cf), -(val - fout - mw));
     // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
     // with the reference state w_i rho0 taken out of both populations: this
     // removes the constant pressure rho0 cs^2, which sums to zero over a closed

@@ -161,6 +161,7 @@ void FixLbmFluid::create_solver() {
   p.faces = faces_;
   p.mach_limit = config_.mach_limit;
   p.check_every = config_.check_every;
+  p.precision = config_.precision;
   try {
     solver_ = std::make_unique<lbm::FluidSolver>(decomp, p);
   } catch (const std::exception &e) {

@@ -62,8 +62,6 @@ inline void cell_moments(const Lattice &lat, std::size_t c, const double *force,
 void fast_face_interior(Lattice &lat, int f, int layer, const int *dirs, int ndirs, const int in_lo[3],
                         const int in_hi[3], bool free_slip, const int (*mirror)[8]) {
   const int d = f / 2;
-  const std::size_t N = lat.cell_count();
-  double *src = lat.src();
   const std::uint8_t *type = lat.node_type();
   int lo[3], hi[3];
   for (int e = 0; e < 3; ++e) {
@@ -74,33 +72,39 @@ void fast_face_interior(Lattice &lat, int f, int layer, const int *dirs, int ndi
   const std::ptrdiff_t stride[3] = {1, static_cast<std::ptrdiff_t>(lat.stride_y()),
                                     static_cast<std::ptrdiff_t>(lat.stride_z())};
   const int w = hi[0] - lo[0] + 1;
-  for (int k = 0; k < ndirs; ++k) {
-    const int i = dirs[k];
-    const std::ptrdiff_t off = lat.neighbour_offset(i);
-    const double *__restrict so = src + static_cast<std::size_t>(kOpposite[i]) * N;
-    double *__restrict si = src + static_cast<std::size_t>(i) * N;
-    const int j = mirror[i][1 << d];
-    const double *__restrict sj = src + static_cast<std::size_t>(j) * N;
-    // x_s - x = -c_i with the normal component removed
-    const std::ptrdiff_t ds = -off + cvec(i, d) * stride[d];
-    for (int z = lo[2]; z <= hi[2]; ++z)
-      for (int y = lo[1]; y <= hi[1]; ++y) {
-        const std::size_t c0 = lat.cell(lo[0], y, z);
-        if (!free_slip) {
-          for (int x = 0; x < w; ++x) {
-            const std::size_t c = c0 + x;
-            if (type[c] == kFluid) si[c - off] = so[c];
-          }
-        } else {
-          for (int x = 0; x < w; ++x) {
-            const std::size_t c = c0 + x;
-            if (type[c] != kFluid) continue;
-            const std::uint8_t ts = type[c + ds];
-            si[c - off] = (ts == kFluid || ts == kGhost) ? sj[c + ds] : so[c];
+  const std::size_t ref = lat.cell(0, 0, 0);  // index arithmetic relative to an owned cell
+  lat.with_data([&](auto *A) {
+    for (int k = 0; k < ndirs; ++k) {
+      const int i = dirs[k];
+      const int j = mirror[i][1 << d];
+      // slot offsets relative to the cell index: pull slot of i, post slot of
+      // opp(i) (bounce-back) and post slot of j at x_s = x - c_i with the
+      // normal component reset (specular reflection); equal weights, so the
+      // shifted values are copied as they are
+      const std::ptrdiff_t pull = static_cast<std::ptrdiff_t>(lat.pull_index(i, ref)) - static_cast<std::ptrdiff_t>(ref);
+      const std::ptrdiff_t bb =
+          static_cast<std::ptrdiff_t>(lat.post_index(kOpposite[i], ref)) - static_cast<std::ptrdiff_t>(ref);
+      const std::ptrdiff_t ds = -lat.neighbour_offset(i) + cvec(i, d) * stride[d];
+      const std::ptrdiff_t sp = static_cast<std::ptrdiff_t>(lat.post_index(j, ref)) - static_cast<std::ptrdiff_t>(ref) + ds;
+      for (int z = lo[2]; z <= hi[2]; ++z)
+        for (int y = lo[1]; y <= hi[1]; ++y) {
+          const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z));
+          if (!free_slip) {
+            for (int x = 0; x < w; ++x) {
+              const std::ptrdiff_t c = c0 + x;
+              if (type[c] == kFluid) A[pull + c] = A[bb + c];
+            }
+          } else {
+            for (int x = 0; x < w; ++x) {
+              const std::ptrdiff_t c = c0 + x;
+              if (type[c] != kFluid) continue;
+              const std::uint8_t ts = type[c + ds];
+              A[pull + c] = (ts == kFluid || ts == kGhost) ? A[sp + c] : A[bb + c];
+            }
           }
         }
-      }
-  }
+    }
+  });
 }
 
 }  // namespace
@@ -133,8 +137,6 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
     any = any || wall[f];
   }
   if (!any) return;
-  const std::size_t N = lattice.cell_count();
-  double *src = lattice.src();
   // Precomputed mirror directions for every (direction, crossed-dimension mask).
   int mirror[kQ][8];
   for (int i = 0; i < kQ; ++i)
@@ -202,7 +204,6 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
           bool bounce = false;  // some bounce-type face crossed
           for (int h = 0; h < 6; ++h)
             if ((face_mask & (1 << h)) && is_bounce_type(faces.face[h].type)) bounce = true;
-          const std::size_t cu = lattice.cell(xu[0], xu[1], xu[2]);
           double value;
           if (!bounce) {
             // Specular reflection (all crossed faces free-slip).
@@ -211,15 +212,18 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
             for (int e = 0; e < 3; ++e) xs[e] = (dim_mask & (1 << e)) ? x[e] : xu[e];
             const std::size_t cs = lattice.cell(xs[0], xs[1], xs[2]);
             const std::uint8_t ts = lattice.node_type(cs);
+            // post slot of j at x_s: for a ghost x_s in phase 0 it lies in the
+            // wall ghost row behind x, which the halo keeps (lbm_halo.h)
             if (ts == kFluid || ts == kGhost)
-              value = src[static_cast<std::size_t>(j) * N + cs];
+              lattice.copy_raw(lattice.pull_index(i, c), lattice.post_index(j, cs));
             else
-              value = src[static_cast<std::size_t>(kOpposite[i]) * N + c];
+              lattice.copy_raw(lattice.pull_index(i, c), lattice.post_index(kOpposite[i], c));
+            continue;
           } else {
             // Bounce-back plus the Ladd term of every moving / Navier face the
             // link crosses (one face for ordinary links; at an edge the sum
             // keeps sum_i 2 w_i rho c_i.u_w = 0 per face, i.e. mass exact).
-            value = src[static_cast<std::size_t>(kOpposite[i]) * N + c];
+            value = 0.0;  // moving-wall terms; added to the stored (shifted) bounce-back value
             for (int h = 0; h < 6; ++h) {
               if (!(face_mask & (1 << h))) continue;
               const FaceBoundary &fb = faces.face[h];
@@ -270,49 +274,108 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
               value += 2.0 * kWeight[i] * rho * cuw / kCs2;
             }
           }
-          src[static_cast<std::size_t>(i) * N + cu] = value;
+          // equal weights of i and opp(i): the shift cancels
+          lattice.set_raw(lattice.pull_index(i, c), lattice.raw(lattice.post_index(kOpposite[i], c)) + value);
         }
       }
     }
   }
 }
 
+namespace {
+
+// Along dimension d: ranges of the layer at index `layer`, the other
+// dimensions spanning [lo, hi] as given.
+void layer_box(const int n[3], int d, int layer, bool pad_lower_dims, bool pad_higher_dims, int lo[3], int hi[3]) {
+  for (int e = 0; e < 3; ++e) {
+    const bool pad = e < d ? pad_lower_dims : pad_higher_dims;
+    lo[e] = e == d ? layer : (pad ? -1 : 0);
+    hi[e] = e == d ? layer : (pad ? n[e] : n[e] - 1);
+  }
+}
+
+template <class Fn>
+void for_box(const int lo[3], const int hi[3], Fn &&fn) {
+  for (int z = lo[2]; z <= hi[2]; ++z)
+    for (int y = lo[1]; y <= hi[1]; ++y)
+      for (int x = lo[0]; x <= hi[0]; ++x) fn(x, y, z);
+}
+
+}  // namespace
+
 void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
   const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};
-  const std::size_t N = lattice.cell_count();
-  double *src = lattice.src();
-  for (int d = 0; d < 3; ++d) {
-    if (!periodic[d]) continue;
-    // Dimensions already copied (e < d) run over the padded range, later ones
-    // over the owned range: edges and corners are filled by composition.
-    int lo[3], hi[3];
-    for (int e = 0; e < 3; ++e) {
-      lo[e] = e < d ? -1 : 0;
-      hi[e] = e < d ? n[e] : n[e] - 1;
-    }
-    // inner loop along the lower tangential axis (memory order, see above)
-    const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
-    int x[3];
-    for (int b = lo[t2]; b <= hi[t2]; ++b) {
-      x[t2] = b;
-      for (int a = lo[t1]; a <= hi[t1]; ++a) {
-        x[t1] = a;
-        x[d] = -1;
-        const std::size_t g_lo = lattice.cell(x[0], x[1], x[2]);
-        x[d] = n[d] - 1;
-        const std::size_t o_hi = lattice.cell(x[0], x[1], x[2]);
-        x[d] = n[d];
-        const std::size_t g_hi = lattice.cell(x[0], x[1], x[2]);
-        x[d] = 0;
-        const std::size_t o_lo = lattice.cell(x[0], x[1], x[2]);
-        for (int i = 0; i < kQ; ++i) {
-          double *s = src + static_cast<std::size_t>(i) * N;
-          s[g_lo] = s[o_hi];
-          s[g_hi] = s[o_lo];
-        }
+  const int *cv[3] = {kCx, kCy, kCz};
+  if (lattice.phase() == 1) {
+    // Post values are local (A[opp j][x]): copy all 19 slots of every image
+    // cell, dimension by dimension (x, y, z); dimensions already copied run
+    // over the padded range, so edges and corners are filled by composition.
+    for (int d = 0; d < 3; ++d) {
+      if (!periodic[d]) continue;
+      for (int side = 0; side < 2; ++side) {
+        int lo[3], hi[3];
+        layer_box(n, d, side ? n[d] : -1, true, false, lo, hi);
+        const int shift = side ? -n[d] : n[d];
+        for_box(lo, hi, [&](int x, int y, int z) {
+          int im[3] = {x, y, z};
+          im[d] += shift;
+          const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
+          for (int i = 0; i < kQ; ++i)
+            lattice.copy_raw(static_cast<std::size_t>(i) * lattice.cell_count() + g,
+                             static_cast<std::size_t>(i) * lattice.cell_count() + o);
+        });
       }
     }
+    return;
   }
+  // Phase 0: what the odd sweep streamed out of the block into a ghost cell g
+  // (slots A[k][g] with c_k pointing out through face d) belongs to the image
+  // of g: copy it there. Reverse dimension order (z, y, x) and padded ranges,
+  // so a value that left through an edge or corner hops on to its owner.
+  for (int d = 2; d >= 0; --d) {
+    if (!periodic[d]) continue;
+    for (int side = 0; side < 2; ++side) {
+      int lo[3], hi[3];
+      layer_box(n, d, side ? n[d] : -1, true, true, lo, hi);
+      const int shift = side ? -n[d] : n[d];
+      const int out = side ? 1 : -1;
+      for_box(lo, hi, [&](int x, int y, int z) {
+        int im[3] = {x, y, z};
+        im[d] += shift;
+        const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
+        for (int k = 0; k < kQ; ++k)
+          if (cv[d][k] == out)
+            lattice.copy_raw(static_cast<std::size_t>(k) * lattice.cell_count() + o,
+                             static_cast<std::size_t>(k) * lattice.cell_count() + g);
+      });
+    }
+  }
+  // and the 19 post values of every ghost cell into the ghost-post store
+  // (forward, x then y then z, as in phase 1)
+  bool any = false;
+  for (int d = 0; d < 3; ++d) {
+    if (!periodic[d]) continue;
+    any = true;
+    for (int side = 0; side < 2; ++side) {
+      int lo[3], hi[3];
+      layer_box(n, d, side ? n[d] : -1, true, false, lo, hi);
+      const int shift = side ? -n[d] : n[d];
+      for_box(lo, hi, [&](int x, int y, int z) {
+        int im[3] = {x, y, z};
+        im[d] += shift;
+        const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
+        double *to = lattice.ghost_post_slot(g);
+        if (lattice.in_ghost_layer(o)) {
+          const double *from = lattice.ghost_post_slot(o);
+          for (int j = 0; j < kQ; ++j) to[j] = from[j];
+        } else {
+          for (int j = 0; j < kQ; ++j) to[j] = lattice.post(j, o);
+        }
+      });
+    }
+  }
+  (void)any;
+  lattice.set_ghost_posts_valid(true);
 }
 
 void mark_wall_ghosts(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6]) {

@@ -1,5 +1,6 @@
-// Fused pull stream-collide kernel for D3Q19 (see lbm_collision.h, and
-// docs/lbm_core.md for the physics and the performance notes).
+// Fused in-place (AA) stream-collide kernel for D3Q19 (see lbm_collision.h,
+// lbm_lattice.h for the phases, docs/lbm_core.md for the physics and the
+// performance notes).
 //
 // Structure: the owned block is swept row by row (x fastest); each row is split
 // into runs of consecutive kFluid nodes, each run into chunks of at most kChunk
@@ -7,12 +8,12 @@
 // pull the 19 populations into registers, moments, collision of the rest
 // population and the 9 opposite pairs, 19 stores. LES on or body force: two
 // passes that the compiler vectorises:
-//   pass 1 ("moments"): pull the 19 populations of every node of the chunk
-//     (f_i(x) = src[i][x - c_i]), compute rho, u (Guo), |u|^2, u.F and, with
+//   pass 1 ("moments"): load the 19 populations of every node of the chunk
+//     from its pull slots, compute rho, u (Guo), |u|^2, u.F and, with
 //     LES, the local relaxation rates; store them in small row buffers (L1);
 //   pass 2 ("collide"): for the rest direction and for each of the 9 opposite
-//     pairs (i, i+1) re-load the two pulled populations (now L1/L2 hits), do
-//     the TRT/BGK collision with Guo forcing and store dst[i][x], dst[i+1][x].
+//     pairs (i, i+1) re-load the two loaded populations (now L1/L2 hits), do
+//     the TRT/BGK collision with Guo forcing and store them into the post slots.
 // Both evaluate the same expressions in the same order, so the LES kernel with
 // Cs = 0 reproduces the fused path bit for bit (tested).
 // Every direction-dependent coefficient is a compile-time constant (templates
@@ -24,6 +25,7 @@
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
+#include <type_traits>
 #include <utility>
 
 #if defined(__AVX__) || defined(__SSE2__)
@@ -42,7 +44,6 @@ struct KernelConsts {
   double force[3] = {0.0, 0.0, 0.0};
   double cF[kQ] = {};  // c_i . F
   double om_b = 0.0;   // bulk relaxation rate 1/bulk_tau (BULK kernels only)
-  bool streaming_stores = false;  // CollisionParams::streaming_stores (AVX builds only)
 };
 
 struct alignas(64) RowBuffers {
@@ -56,37 +57,6 @@ struct alignas(64) RowBuffers {
   alignas(64) double omm[kChunk];  // omega- (LES only)
   alignas(64) double bulk[kChunk];  // trace correction B (BULK only), see bulk_terms()
 };
-
-// Staging rows for streaming (non-temporal) stores, see nt_store_row().
-struct alignas(64) StageRows {
-  alignas(64) double f[kQ][kChunk];
-};
-
-// Copy n doubles from the (L1-resident) staging row to dst with streaming
-// stores for the whole 64-byte cache lines only. The head and tail of the
-// row up to the next/previous 64-byte boundary use ordinary stores, so a
-// cache line is never written partly by streaming and partly by ordinary
-// stores (neighbouring chunks and rows share such lines): a partly filled
-// write-combining buffer is flushed as partial writes, which is what made the
-// earlier 32-byte-aligned variant ~2x slower than ordinary stores.
-inline void nt_store_row(double *__restrict dst, const double *__restrict row, int n) {
-  int x = 0;
-#if defined(__AVX512F__) || defined(__AVX__)
-  while (x < n && (reinterpret_cast<std::uintptr_t>(dst + x) & 63u) != 0) {
-    dst[x] = row[x];
-    ++x;
-  }
-#if defined(__AVX512F__)
-  for (; x + 8 <= n; x += 8) _mm512_stream_pd(dst + x, _mm512_loadu_pd(row + x));
-#else
-  for (; x + 8 <= n; x += 8) {
-    _mm256_stream_pd(dst + x, _mm256_loadu_pd(row + x));
-    _mm256_stream_pd(dst + x + 4, _mm256_loadu_pd(row + x + 4));
-  }
-#endif
-#endif
-  for (; x < n; ++x) dst[x] = row[x];
-}
 
 struct alignas(64) DiagLanes {
   alignas(64) double mass[kChunk];
@@ -131,15 +101,26 @@ inline double cdot(double ux, double uy, double uz) {
   }
 }
 
+// Load of a stored (shifted) population as f = A + w_i, store of f as A = f - w_i
+// (lbm_lattice.h): double arithmetic whatever the storage precision.
+template <int I, class T>
+__attribute__((always_inline)) inline double ld(T v) {
+  return static_cast<double>(v) + kWeight[I];
+}
+template <int I, class T>
+__attribute__((always_inline)) inline T st(double f) {
+  return static_cast<T>(f - kWeight[I]);
+}
+
 // Pass 1: pulled moments of one chunk.
-template <bool LES, bool FORCE, bool BGK, bool BULK>
-inline void pass_moments(const double *const *s, int n, RowBuffers &b, const KernelConsts &k) {
-  const double *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
-  const double *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
-  const double *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
-  const double *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
-  const double *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
-  const double *__restrict s18 = s[18];
+template <class T, bool LES, bool FORCE, bool BGK, bool BULK>
+inline void pass_moments(const T *const *s, int n, RowBuffers &b, const KernelConsts &k) {
+  const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
+  const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
+  const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
+  const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
+  const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
+  const T *__restrict s18 = s[18];
   double *__restrict rho = b.rho;
   double *__restrict bux = b.ux;
   double *__restrict buy = b.uy;
@@ -152,9 +133,9 @@ inline void pass_moments(const double *const *s, int n, RowBuffers &b, const Ker
   const double fx = k.force[0], fy = k.force[1], fz = k.force[2];
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f0 = s0[x], f1 = s1[x], f2 = s2[x], f3 = s3[x], f4 = s4[x], f5 = s5[x], f6 = s6[x];
-    const double f7 = s7[x], f8 = s8[x], f9 = s9[x], f10 = s10[x], f11 = s11[x], f12 = s12[x];
-    const double f13 = s13[x], f14 = s14[x], f15 = s15[x], f16 = s16[x], f17 = s17[x], f18 = s18[x];
+    const double f0 = ld<0>(s0[x]), f1 = ld<1>(s1[x]), f2 = ld<2>(s2[x]), f3 = ld<3>(s3[x]), f4 = ld<4>(s4[x]), f5 = ld<5>(s5[x]), f6 = ld<6>(s6[x]);
+    const double f7 = ld<7>(s7[x]), f8 = ld<8>(s8[x]), f9 = ld<9>(s9[x]), f10 = ld<10>(s10[x]), f11 = ld<11>(s11[x]), f12 = ld<12>(s12[x]);
+    const double f13 = ld<13>(s13[x]), f14 = ld<14>(s14[x]), f15 = ld<15>(s15[x]), f16 = ld<16>(s16[x]), f17 = ld<17>(s17[x]), f18 = ld<18>(s18[x]);
     const double r = ((f0 + (f1 + f2)) + ((f3 + f4) + (f5 + f6))) +
                      (((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18));
     double jx = ((f1 - f2) + (f7 - f8)) + ((f9 - f10) + (f11 - f12)) + (f15 - f16);
@@ -242,15 +223,15 @@ inline void bulk_terms(int n, RowBuffers &b, const KernelConsts &k) {
 }
 
 // Pass 2, rest population.
-template <bool LES, bool FORCE, bool BULK>
-inline void pass_rest(const double *const *s, double *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
+template <class T, bool LES, bool FORCE, bool BULK>
+inline void pass_rest(const T *const *s, T *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
   // Rest weight chosen so that the weights sum to exactly 1 in binary:
   // fl(1/3) + 6 fl(1/18) + 12 fl(1/36) = 1 - 5.6e-17, which would make the
   // equilibrium lose omega * 5.6e-17 * rho of mass per node and step (a
   // systematic drift of ~1e-12 per 1e4 steps); 1 - (6 w1 + 12 w7) is exact.
   constexpr double w = 1.0 - (6.0 * kWeight[1] + 12.0 * kWeight[7]);
-  const double *__restrict s0 = s[0];
-  double *__restrict d0 = d[0];
+  const T *__restrict s0 = s[0];
+  T *__restrict d0 = d[0];
   const double *__restrict rho = b.rho;
   const double *__restrict usq = b.usq;
   const double *__restrict uf = b.uf;
@@ -260,7 +241,7 @@ inline void pass_rest(const double *const *s, double *const *d, int n, const Row
   const double src_c = (1.0 - 0.5 * k.om_p) * w * -3.0;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f = s0[x];
+    const double f = ld<0>(s0[x]);
     const double op = LES ? bomp[x] : om_c;
     double out = f - op * (f - w * rho[x] * (1.0 - 1.5 * usq[x]));
     if constexpr (BULK) out -= w * bbulk[x];  // |c_0|^2 - 1 = -1
@@ -271,21 +252,21 @@ inline void pass_rest(const double *const *s, double *const *d, int n, const Row
         out += src_c * uf[x];
       }
     }
-    d0[x] = out;
+    d0[x] = st<0, T>(out);
   }
 }
 
 // Pass 2, opposite pair (I, I+1), I odd.
-template <int I, bool LES, bool FORCE, bool BULK>
-inline void pass_pair(const double *const *s, double *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
+template <class T, int I, bool LES, bool FORCE, bool BULK>
+inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
   constexpr int O = kOpposite[I];
   static_assert(O == I + 1, "pairs are (odd, odd + 1)");
   constexpr int CX = kCx[I], CY = kCy[I], CZ = kCz[I];
   constexpr double w = kWeight[I];
-  const double *__restrict si = s[I];
-  const double *__restrict so = s[O];
-  double *__restrict di = d[I];
-  double *__restrict dO = d[O];
+  const T *__restrict si = s[I];
+  const T *__restrict so = s[O];
+  T *__restrict di = d[I];
+  T *__restrict dO = d[O];
   const double *__restrict rho = b.rho;
   const double *__restrict ux = b.ux;
   const double *__restrict uy = b.uy;
@@ -304,7 +285,7 @@ inline void pass_pair(const double *const *s, double *const *d, int n, const Row
   const double sm_c = (1.0 - 0.5 * k.om_m) * w3 * cf;  // (1 - omega-/2) S_i^-, LES off
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double fi = si[x], fo = so[x];
+    const double fi = ld<I>(si[x]), fo = ld<O>(so[x]);
     const double cu = cdot<CX, CY, CZ>(ux[x], uy[x], uz[x]);
     const double wr = w * rho[x];
     const double feq_p = wr * (1.0 + 4.5 * cu * cu - 1.5 * usq[x]);
@@ -330,15 +311,15 @@ inline void pass_pair(const double *const *s, double *const *d, int n, const Row
       oi += bw;
       oo += bw;
     }
-    di[x] = oi;
-    dO[x] = oo;
+    di[x] = st<I, T>(oi);
+    dO[x] = st<O, T>(oo);
   }
 }
 
-template <bool LES, bool FORCE, bool BULK, int... P>
-inline void pass_all_pairs(const double *const *s, double *const *d, int n, const RowBuffers &b,
+template <class T, bool LES, bool FORCE, bool BULK, int... P>
+inline void pass_all_pairs(const T *const *s, T *const *d, int n, const RowBuffers &b,
                            const KernelConsts &k, std::integer_sequence<int, P...>) {
-  (pass_pair<2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
+  (pass_pair<T, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
 }
 
 // Collision of one opposite pair (I, I+1) from values in registers; the
@@ -374,20 +355,20 @@ __attribute__((always_inline)) inline void collide_pair(double fi, double fo, do
 // nodes at a time), 19 loads and 19 stores per node and no row buffers except
 // rho/u for the optional diagnostics. Same arithmetic as pass_moments +
 // pass_rest + pass_pair (bitwise identical results).
-template <bool FORCE, bool DIAG>
-inline void pass_fused(const double *const *s, double *const *d, int n, RowBuffers &b, const KernelConsts &k) {
-  const double *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
-  const double *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
-  const double *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
-  const double *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
-  const double *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
-  const double *__restrict s18 = s[18];
-  double *__restrict d0 = d[0], *__restrict d1 = d[1], *__restrict d2 = d[2], *__restrict d3 = d[3];
-  double *__restrict d4 = d[4], *__restrict d5 = d[5], *__restrict d6 = d[6], *__restrict d7 = d[7];
-  double *__restrict d8 = d[8], *__restrict d9 = d[9], *__restrict d10 = d[10], *__restrict d11 = d[11];
-  double *__restrict d12 = d[12], *__restrict d13 = d[13], *__restrict d14 = d[14];
-  double *__restrict d15 = d[15], *__restrict d16 = d[16], *__restrict d17 = d[17];
-  double *__restrict d18 = d[18];
+template <class T, bool FORCE, bool DIAG>
+inline void pass_fused(const T *const *s, T *const *d, int n, RowBuffers &b, const KernelConsts &k) {
+  const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
+  const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
+  const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
+  const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
+  const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
+  const T *__restrict s18 = s[18];
+  T *__restrict d0 = d[0], *__restrict d1 = d[1], *__restrict d2 = d[2], *__restrict d3 = d[3];
+  T *__restrict d4 = d[4], *__restrict d5 = d[5], *__restrict d6 = d[6], *__restrict d7 = d[7];
+  T *__restrict d8 = d[8], *__restrict d9 = d[9], *__restrict d10 = d[10], *__restrict d11 = d[11];
+  T *__restrict d12 = d[12], *__restrict d13 = d[13], *__restrict d14 = d[14];
+  T *__restrict d15 = d[15], *__restrict d16 = d[16], *__restrict d17 = d[17];
+  T *__restrict d18 = d[18];
   double *__restrict brho = b.rho;
   double *__restrict bux = b.ux;
   double *__restrict buy = b.uy;
@@ -399,9 +380,9 @@ inline void pass_fused(const double *const *s, double *const *d, int n, RowBuffe
   const double src_c = (1.0 - 0.5 * k.om_p) * w0 * -3.0;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f0 = s0[x], f1 = s1[x], f2 = s2[x], f3 = s3[x], f4 = s4[x], f5 = s5[x], f6 = s6[x];
-    const double f7 = s7[x], f8 = s8[x], f9 = s9[x], f10 = s10[x], f11 = s11[x], f12 = s12[x];
-    const double f13 = s13[x], f14 = s14[x], f15 = s15[x], f16 = s16[x], f17 = s17[x], f18 = s18[x];
+    const double f0 = ld<0>(s0[x]), f1 = ld<1>(s1[x]), f2 = ld<2>(s2[x]), f3 = ld<3>(s3[x]), f4 = ld<4>(s4[x]), f5 = ld<5>(s5[x]), f6 = ld<6>(s6[x]);
+    const double f7 = ld<7>(s7[x]), f8 = ld<8>(s8[x]), f9 = ld<9>(s9[x]), f10 = ld<10>(s10[x]), f11 = ld<11>(s11[x]), f12 = ld<12>(s12[x]);
+    const double f13 = ld<13>(s13[x]), f14 = ld<14>(s14[x]), f15 = ld<15>(s15[x]), f16 = ld<16>(s16[x]), f17 = ld<17>(s17[x]), f18 = ld<18>(s18[x]);
     const double r = ((f0 + (f1 + f2)) + ((f3 + f4) + (f5 + f6))) +
                      (((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18));
     double jx = ((f1 - f2) + (f7 - f8)) + ((f9 - f10) + (f11 - f12)) + (f15 - f16);
@@ -424,41 +405,40 @@ inline void pass_fused(const double *const *s, double *const *d, int n, RowBuffe
     }
     double out0 = f0 - om_c * (f0 - w0 * r * (1.0 - 1.5 * usq));
     if constexpr (FORCE) out0 += src_c * uf;
-    d0[x] = out0;
+    d0[x] = st<0, T>(out0);
     double a, c;
     collide_pair<1, FORCE>(f1, f2, r, ux, uy, uz, usq, uf, k, a, c);
-    d1[x] = a, d2[x] = c;
+    d1[x] = st<1, T>(a), d2[x] = st<2, T>(c);
     collide_pair<3, FORCE>(f3, f4, r, ux, uy, uz, usq, uf, k, a, c);
-    d3[x] = a, d4[x] = c;
+    d3[x] = st<3, T>(a), d4[x] = st<4, T>(c);
     collide_pair<5, FORCE>(f5, f6, r, ux, uy, uz, usq, uf, k, a, c);
-    d5[x] = a, d6[x] = c;
+    d5[x] = st<5, T>(a), d6[x] = st<6, T>(c);
     collide_pair<7, FORCE>(f7, f8, r, ux, uy, uz, usq, uf, k, a, c);
-    d7[x] = a, d8[x] = c;
+    d7[x] = st<7, T>(a), d8[x] = st<8, T>(c);
     collide_pair<9, FORCE>(f9, f10, r, ux, uy, uz, usq, uf, k, a, c);
-    d9[x] = a, d10[x] = c;
+    d9[x] = st<9, T>(a), d10[x] = st<10, T>(c);
     collide_pair<11, FORCE>(f11, f12, r, ux, uy, uz, usq, uf, k, a, c);
-    d11[x] = a, d12[x] = c;
+    d11[x] = st<11, T>(a), d12[x] = st<12, T>(c);
     collide_pair<13, FORCE>(f13, f14, r, ux, uy, uz, usq, uf, k, a, c);
-    d13[x] = a, d14[x] = c;
+    d13[x] = st<13, T>(a), d14[x] = st<14, T>(c);
     collide_pair<15, FORCE>(f15, f16, r, ux, uy, uz, usq, uf, k, a, c);
-    d15[x] = a, d16[x] = c;
+    d15[x] = st<15, T>(a), d16[x] = st<16, T>(c);
     collide_pair<17, FORCE>(f17, f18, r, ux, uy, uz, usq, uf, k, a, c);
-    d17[x] = a, d18[x] = c;
+    d17[x] = st<17, T>(a), d18[x] = st<18, T>(c);
   }
 }
 
-// First owned fluid cell (sweep order) whose pulled rho or u is not finite.
-long long find_nonfinite(const Lattice &lat, const KernelConsts &k) {
-  const std::size_t N = lat.cell_count();
-  const double *src = lat.src();
+// First owned fluid cell (sweep order) whose density or velocity after the
+// sweep is not finite (a NaN/Inf input always gives a non-finite output).
+long long find_nonfinite(const Lattice &lat) {
   for (int z = 0; z < lat.nz(); ++z)
     for (int y = 0; y < lat.ny(); ++y)
       for (int x = 0; x < lat.nx(); ++x) {
         const std::size_t c = lat.cell(x, y, z);
         if (lat.node_type(c) != kFluid) continue;
-        double r = 0, j[3] = {0.5 * k.force[0], 0.5 * k.force[1], 0.5 * k.force[2]};
+        double r = 0, j[3] = {0, 0, 0};
         for (int i = 0; i < kQ; ++i) {
-          const double f = src[static_cast<std::size_t>(i) * N + c - lat.neighbour_offset(i)];
+          const double f = lat.post(i, c);
           r += f;
           j[0] += kCx[i] * f;
           j[1] += kCy[i] * f;
@@ -470,28 +450,36 @@ long long find_nonfinite(const Lattice &lat, const KernelConsts &k) {
   return -1;
 }
 
-template <bool LES, bool FORCE, bool BGK, bool BULK>
-void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
+// One in-place sweep (lbm_lattice.h, phases): phase 0 reads A[i][x] and
+// writes A[opp(i)][x]; phase 1 reads A[opp(i)][x - c_i] and writes
+// A[i][x + c_i]. Either way node x reads and writes the same 19 slots and no
+// other node touches them, so the sweep order is free and the pass functions
+// see ordinary read rows s[i] and write rows d[i] (which alias s[opp(i)]:
+// every store of node x depends on all its loads, so no store can overtake a
+// load of the same slot).
+template <class T, bool LES, bool FORCE, bool BGK, bool BULK>
+void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag) {
   const int nx = lat.nx(), ny = lat.ny(), nz = lat.nz();
   const std::size_t N = lat.cell_count();
-  const double *src = lat.src();
-  double *dst = lat.dst();
   const std::uint8_t *type = lat.node_type();
-  std::ptrdiff_t off[kQ];
-  for (int i = 0; i < kQ; ++i) off[i] = lat.neighbour_offset(i);
+  const bool even = lat.phase() == 0;
+  // per-direction row origins relative to the cell index
+  std::ptrdiff_t rd[kQ], wr[kQ];
+  for (int i = 0; i < kQ; ++i) {
+    const std::ptrdiff_t o = lat.neighbour_offset(i);
+    const std::ptrdiff_t bi = static_cast<std::ptrdiff_t>(i) * static_cast<std::ptrdiff_t>(N);
+    const std::ptrdiff_t bo = static_cast<std::ptrdiff_t>(kOpposite[i]) * static_cast<std::ptrdiff_t>(N);
+    rd[i] = even ? bi : bo - o;
+    wr[i] = even ? bo : bi + o;
+  }
 
   RowBuffers b;
-  bool nt = false;
-#if defined(__AVX__)
-  nt = k.streaming_stores;
-#endif
-  static thread_local StageRows stage;
   DiagLanes lanes;
   if (diag) {
     for (int j = 0; j < kChunk; ++j) lanes.mass[j] = lanes.mx[j] = lanes.my[j] = lanes.mz[j] = lanes.u2max[j] = 0.0;
   }
-  const double *s[kQ];
-  double *d[kQ];
+  const T *s[kQ];
+  T *d[kQ];
 
   for (int z = 0; z < nz; ++z) {
     for (int y = 0; y < ny; ++y) {
@@ -507,9 +495,10 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
         const int emax = (nx - x > kChunk) ? x + kChunk : nx;
         while (e < emax && t[e] == kFluid) ++e;
         const int n = e - x;
+        const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(base) + x;
         for (int i = 0; i < kQ; ++i) {
-          s[i] = src + static_cast<std::size_t>(i) * N + base + x - off[i];
-          d[i] = nt ? stage.f[i] : dst + static_cast<std::size_t>(i) * N + base + x;
+          s[i] = A + (rd[i] + c0);
+          d[i] = A + (wr[i] + c0);
         }
 #ifndef LBM_TWO_PASS
 #ifdef LBM_FUSED_FORCE
@@ -522,20 +511,18 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
 #endif
         if constexpr (kFused) {
           if (diag)
-            pass_fused<FORCE, true>(s, d, n, b, k);
+            pass_fused<T, FORCE, true>(s, d, n, b, k);
           else
-            pass_fused<FORCE, false>(s, d, n, b, k);
+            pass_fused<T, FORCE, false>(s, d, n, b, k);
         } else
 #endif
         {
-          pass_moments<LES, FORCE, BGK, BULK>(s, n, b, k);
+          pass_moments<T, LES, FORCE, BGK, BULK>(s, n, b, k);
           if constexpr (LES) les_rates<BGK>(n, b, k);
           if constexpr (BULK) bulk_terms<LES>(n, b, k);
-          pass_rest<LES, FORCE, BULK>(s, d, n, b, k);
-          pass_all_pairs<LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+          pass_rest<T, LES, FORCE, BULK>(s, d, n, b, k);
+          pass_all_pairs<T, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
         }
-        if (nt)
-          for (int i = 0; i < kQ; ++i) nt_store_row(dst + static_cast<std::size_t>(i) * N + base + x, stage.f[i], n);
         if (diag) {
           double *__restrict lm = lanes.mass;
           double *__restrict lx = lanes.mx;
@@ -561,10 +548,8 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
       }
     }
   }
+  lat.flip_phase();
 
-#if defined(__SSE2__)
-  if (nt) _mm_sfence();  // make the streaming stores globally visible
-#endif
   if (diag) {
     double m = 0, px = 0, py = 0, pz = 0, u2 = 0;
     bool bad = false;
@@ -584,8 +569,13 @@ void run_kernel(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
     diag->nonfinite_cell = -1;
     // One cheap test on the accumulated sums; only on failure the block is
     // rescanned to find the first offending cell.
-    if (bad || !std::isfinite(m + px + py + pz + u2)) diag->nonfinite_cell = find_nonfinite(lat, k);
+    if (bad || !std::isfinite(m + px + py + pz + u2)) diag->nonfinite_cell = find_nonfinite(lat);
   }
+}
+
+template <bool LES, bool FORCE, bool BGK, bool BULK>
+void run_kernel_any(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
+  lat.with_data([&](auto *A) { run_kernel<std::remove_pointer_t<decltype(A)>, LES, FORCE, BGK, BULK>(lat, A, k, diag); });
 }
 
 using KernelFn = void (*)(Lattice &, const KernelConsts &, StepDiagnostics *);
@@ -603,7 +593,6 @@ KernelConsts make_consts(const CollisionParams &p) {
   k.om_m = (p.model == CollisionModel::kBGK) ? k.om_p : trt_omega_minus(p.tau, p.magic);
   k.les_c = 18.0 * p.smagorinsky_cs * p.smagorinsky_cs;
   k.om_b = p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0;
-  k.streaming_stores = p.streaming_stores;
   for (int d = 0; d < 3; ++d) k.force[d] = p.force[d];
   for (int i = 0; i < kQ; ++i) k.cF[i] = kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2];
   return k;
@@ -615,14 +604,14 @@ void dispatch(Lattice &lattice, const CollisionParams &params, StepDiagnostics *
   const bool bgk = params.model == CollisionModel::kBGK;
   const bool bulk = params.bulk_tau > 0.0;
   static const KernelFn table[2][2][2][2] = {
-      {{{run_kernel<false, false, false, false>, run_kernel<false, false, false, true>},
-        {run_kernel<false, false, true, false>, run_kernel<false, false, true, true>}},
-       {{run_kernel<false, true, false, false>, run_kernel<false, true, false, true>},
-        {run_kernel<false, true, true, false>, run_kernel<false, true, true, true>}}},
-      {{{run_kernel<true, false, false, false>, run_kernel<true, false, false, true>},
-        {run_kernel<true, false, true, false>, run_kernel<true, false, true, true>}},
-       {{run_kernel<true, true, false, false>, run_kernel<true, true, false, true>},
-        {run_kernel<true, true, true, false>, run_kernel<true, true, true, true>}}},
+      {{{run_kernel_any<false, false, false, false>, run_kernel_any<false, false, false, true>},
+        {run_kernel_any<false, false, true, false>, run_kernel_any<false, false, true, true>}},
+       {{run_kernel_any<false, true, false, false>, run_kernel_any<false, true, false, true>},
+        {run_kernel_any<false, true, true, false>, run_kernel_any<false, true, true, true>}}},
+      {{{run_kernel_any<true, false, false, false>, run_kernel_any<true, false, false, true>},
+        {run_kernel_any<true, false, true, false>, run_kernel_any<true, false, true, true>}},
+       {{run_kernel_any<true, true, false, false>, run_kernel_any<true, true, false, true>},
+        {run_kernel_any<true, true, true, false>, run_kernel_any<true, true, true, true>}}},
   };
   // BGK only changes the LES path (omega- per node); with LES off BGK is TRT
   // with omega- = omega+, same instantiation.

@@ -1,4 +1,4 @@
-// Fused pull stream-collide kernel for D3Q19: TRT (default) or BGK collision,
+// Fused in-place stream-collide kernel for D3Q19: TRT (default) or BGK collision,
 // optional Smagorinsky LES, Guo body forcing. Lattice units throughout.
 #pragma once
 
@@ -21,11 +21,6 @@ struct CollisionParams {
   // viscosity (2/9)(bulk_tau - 1/2) (Dellar 2001, Phys. Rev. E 64, 031203),
   // which damps sound waves without changing incompressible flow.
   double bulk_tau = 0.0;
-  // Store policy for dst: false = ordinary stores (default), true = streaming
-  // (non-temporal) stores through an L1 staging row (saves the read-for-
-  // ownership of dst; measured slower on the development VM, try it on a real
-  // node, docs/performance.md). Results are bitwise identical either way.
-  bool streaming_stores = false;
 };
 
 // Kinematic bulk viscosity zeta/rho (lattice units) <-> bulk relaxation time
@@ -41,12 +36,13 @@ struct StepDiagnostics {
   long long nonfinite_cell = -1;   // first cell index with NaN/Inf rho or u, -1 if none
 };
 
-// One fused stream-collide sweep over the owned fluid nodes of `lattice`:
-// reads src (with ghost/boundary slots already filled), writes dst. Does NOT
-// swap the buffers. If diag is non-null, fills it.
+// One fused stream-collide sweep over the owned fluid nodes of `lattice`, in
+// place (AA pattern, lbm_lattice.h): reads every node's pull slots (ghost and
+// boundary slots already filled), writes its post slots, then flips the
+// lattice's phase. Storage precision as the lattice's, arithmetic double.
+// If diag is non-null, fills it.
 void stream_collide(Lattice &lattice, const CollisionParams &params, StepDiagnostics *diag);
 
-// --- additions (lbm core engineer) -----------------------------------------
 // TRT antisymmetric rate from the magic parameter:
 //   Lambda = (1/omega+ - 1/2)(1/omega- - 1/2), omega+ = 1/tau
 //   => omega- = 1 / (1/2 + Lambda / (tau - 1/2)).

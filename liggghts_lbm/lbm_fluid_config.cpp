@@ -15,7 +15,7 @@ namespace {
 const char *const kFaceNames[6] = {"xlo", "xhi", "ylo", "yhi", "zlo", "zhi"};
 const char *const kAllowedKeywords =
     "dx, nu, rho, dt_lbm, u_max, every, collision, magic, Cs, bulk_viscosity, acceleration, gravity_from, boundary, "
-    "init_velocity, vtk, profile, check_every, mach_limit";
+    "init_velocity, vtk, profile, check_every, mach_limit, precision";
 
 [[noreturn]] void fail(const std::string &msg) { throw ConfigError("Fix lbm/fluid: " + msg); }
 
@@ -238,6 +238,14 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
       c.check_every = positive_int(a, kw);
     } else if (kw == "mach_limit") {
       c.mach_limit = positive(a, kw, "");
+    } else if (kw == "precision") {
+      const std::string &m = a.value(kw, "single or double");
+      if (m == "single")
+        c.precision = Precision::kSingle;
+      else if (m == "double")
+        c.precision = Precision::kDouble;
+      else
+        fail("keyword 'precision' expects single or double, got '" + m + "'");
       if (c.mach_limit > 1.0) fail("keyword 'mach_limit' expects a number in (0, 1], got " + fmt(c.mach_limit));
     } else {
       fail("unknown keyword '" + kw + "' (allowed: " + kAllowedKeywords + ")");
@@ -407,6 +415,8 @@ std::string describe(const FluidConfig &c, const DerivedParameters &d, const Box
   else
     s << "  expected Mach: n/a (no u_max given; 1 m/s = lattice velocity " << fmt(d.units.velocity_to_lattice(1.0))
       << ", Mach " << fmt(d.units.velocity_to_lattice(1.0) / std::sqrt(kCs2)) << ")\n";
+  s << "  populations: " << (c.precision == Precision::kSingle ? "single" : "double")
+    << " precision storage, shifted by the rest equilibrium; in-place (AA) streaming\n";
   s << "  faces:";
   for (int f = 0; f < 6; ++f) {
     static const char *const names[] = {"periodic", "noslip", "moving", "freeslip", "navier"};

@@ -71,6 +71,8 @@ struct FluidConfig {
   int profile_axis = 1;
   int check_every = 100;
   double mach_limit = kDefaultMachLimit;
+  // population storage (arithmetic is double either way); docs/fix_lbm_fluid.md
+  Precision precision = Precision::kDouble;
 };
 
 // Parses the keyword/value list after `fix ID group lbm/fluid`. Throws

@@ -15,6 +15,10 @@ MPI_Datatype mpi_type<double>() {
   return MPI_DOUBLE;
 }
 template <>
+MPI_Datatype mpi_type<float>() {
+  return MPI_FLOAT;
+}
+template <>
 MPI_Datatype mpi_type<std::uint8_t>() {
   return MPI_UINT8_T;
 }
@@ -42,6 +46,21 @@ std::size_t layer_cells(const int n[3], int d) {
   std::size_t count = 1;
   for (int e = 0; e < 3; ++e) count *= static_cast<std::size_t>(hi[e] - lo[e] + 1);
   return count;
+}
+
+// Cells of the whole padded layer along d (the phase-0 reverse pass).
+std::size_t padded_layer_cells(const int n[3], int d) {
+  std::size_t count = 1;
+  for (int e = 0; e < 3; ++e)
+    if (e != d) count *= static_cast<std::size_t>(n[e] + 2);
+  return count;
+}
+
+void padded_layer_range(const int n[3], int d, int layer, int lo[3], int hi[3]) {
+  for (int e = 0; e < 3; ++e) {
+    lo[e] = e == d ? layer : -1;
+    hi[e] = e == d ? layer : n[e];
+  }
 }
 
 struct Indexer {
@@ -147,13 +166,13 @@ HaloExchange::HaloExchange(const BlockDecomposition &decomp, HaloMode mode) : de
   for (int d = 0; d < 3; ++d) {
     int nl = 0, nh = 0;
     for (int i = 0; i < kQ; ++i) {
-      if (c[d][i] == 1) inward_lo_[d][nl++] = i;
-      if (c[d][i] == -1) inward_hi_[d][nh++] = i;
+      if (c[d][i] == -1) out_lo_[d][nl++] = i;
+      if (c[d][i] == 1) out_hi_[d][nh++] = i;
     }
     if (nl != 5 || nh != 5) throw std::logic_error("HaloExchange: D3Q19 velocity set inconsistent");
   }
   for (int d = 0; d < 3; ++d) {
-    const std::size_t cells = layer_cells(n_, d);
+    const std::size_t cells = padded_layer_cells(n_, d);  // the reverse pass spans the padded layer
     for (int side = 0; side < 2; ++side) {
       const int nb = decomp_.neighbour_rank[d][side];
       if (nb == MPI_PROC_NULL || nb == decomp_.rank) continue;  // nothing, or a local copy
@@ -179,16 +198,17 @@ void HaloExchange::check(const Lattice &lattice) const {
 
 template <typename T>
 void HaloExchange::run(T *data, std::size_t stride, int ncomp, bool inward, bool fluid_to_ghost) {
-  // inward: per-dimension lists of the 5 populations pulled across each face;
-  // otherwise components 0..ncomp-1 of every ghost cell.
+  // inward: per-dimension lists of the 5 slots the phase-1 sweep reads across
+  // each face (A[k] with c_k pointing out of the block through that face, see
+  // lbm_lattice.h); otherwise components 0..ncomp-1 of every ghost cell.
   const Indexer ix{static_cast<std::size_t>(n_[0] + 2),
                    static_cast<std::size_t>(n_[0] + 2) * static_cast<std::size_t>(n_[1] + 2)};
   const MPI_Datatype type = mpi_type<T>();
   const int ncomp_lo = inward ? 5 : ncomp;
   const int ncomp_hi = inward ? 5 : ncomp;
   for (int d = 0; d < 3; ++d) {
-    const int *clo = inward ? inward_lo_[d] : all_;  // into the lower ghost (c_d = +1 if inward)
-    const int *chi = inward ? inward_hi_[d] : all_;  // into the upper ghost (c_d = -1 if inward)
+    const int *clo = inward ? out_lo_[d] : all_;  // into the lower ghost (c_d = -1 if inward)
+    const int *chi = inward ? out_hi_[d] : all_;  // into the upper ghost (c_d = +1 if inward)
     const int lower = decomp_.neighbour_rank[d][0];
     const int upper = decomp_.neighbour_rank[d][1];
     int own_lo[3], own_lo_hi[3], own_hi[3], own_hi_hi[3];  // layers 0 and n-1
@@ -239,7 +259,145 @@ void HaloExchange::run(T *data, std::size_t stride, int ncomp, bool inward, bool
 
 void HaloExchange::exchange(Lattice &lattice) {
   check(lattice);
-  run(lattice.src(), lattice.cell_count(), kQ, mode_ == HaloMode::kInward, false);
+  if (lattice.phase() == 1) {
+    lattice.with_data([&](auto *A) { run(A, lattice.cell_count(), kQ, mode_ == HaloMode::kInward, false); });
+    return;
+  }
+  lattice.with_data([&](auto *A) { run_reverse(A, lattice.cell_count()); });
+  if (mode_ == HaloMode::kAll) exchange_ghost_posts(lattice);
+}
+
+template <typename T>
+void HaloExchange::run_reverse(T *data, std::size_t stride) {
+  // Phase 0 (lbm_lattice.h): the odd sweep streamed, from owned nodes next to
+  // a face, into slots A[k][g] of ghost cells g (c_k pointing out through the
+  // face); they belong to the neighbour that owns g. Send them there.
+  // Reverse dimension order (z, y, x) over whole padded layers: a value that
+  // left through an edge or corner lands in the neighbour's ghost layer of a
+  // later dimension and hops on; the wall ghost rows travel too (the
+  // free-slip reflection of a node next to a block face reads its
+  // neighbour's value there). A receiver's slots written here are never its
+  // own nodes' output (their source node lies across the face), so nothing
+  // valid is overwritten.
+  const Indexer ix{static_cast<std::size_t>(n_[0] + 2),
+                   static_cast<std::size_t>(n_[0] + 2) * static_cast<std::size_t>(n_[1] + 2)};
+  const MPI_Datatype type = mpi_type<T>();
+  for (int d = 2; d >= 0; --d) {
+    const int *clo = out_lo_[d];  // leave through the lower face (c_d = -1)
+    const int *chi = out_hi_[d];  // leave through the upper face (c_d = +1)
+    const int lower = decomp_.neighbour_rank[d][0];
+    const int upper = decomp_.neighbour_rank[d][1];
+    int gl_lo[3], gl_hi[3], gu_lo[3], gu_hi[3], ol_lo[3], ol_hi[3], ou_lo[3], ou_hi[3];
+    padded_layer_range(n_, d, -1, gl_lo, gl_hi);         // lower ghost layer
+    padded_layer_range(n_, d, n_[d], gu_lo, gu_hi);      // upper ghost layer
+    padded_layer_range(n_, d, 0, ol_lo, ol_hi);          // owned layer 0
+    padded_layer_range(n_, d, n_[d] - 1, ou_lo, ou_hi);  // owned layer n-1
+    if (lower == decomp_.rank || upper == decomp_.rank) {
+      local_copy(data, stride, clo, 5, gl_lo, gl_hi, ou_lo, ix, false);
+      local_copy(data, stride, chi, 5, gu_lo, gu_hi, ol_lo, ix, false);
+      continue;
+    }
+    if (lower == MPI_PROC_NULL && upper == MPI_PROC_NULL) continue;
+    MPI_Request req[4];
+    int nreq = 0;
+    const int tag_up = 2 * d + 1, tag_down = 2 * d;
+    const std::size_t cells = padded_layer_cells(n_, d);
+    T *rbuf_lo = reinterpret_cast<T *>(recv_[d][0].data());
+    T *rbuf_hi = reinterpret_cast<T *>(recv_[d][1].data());
+    T *sbuf_lo = reinterpret_cast<T *>(send_[d][0].data());
+    T *sbuf_hi = reinterpret_cast<T *>(send_[d][1].data());
+    if (lower != MPI_PROC_NULL)
+      MPI_Irecv(rbuf_lo, static_cast<int>(cells * 5), type, lower, tag_up, comm_, &req[nreq++]);
+    if (upper != MPI_PROC_NULL)
+      MPI_Irecv(rbuf_hi, static_cast<int>(cells * 5), type, upper, tag_down, comm_, &req[nreq++]);
+    if (lower != MPI_PROC_NULL) {
+      const std::size_t count = pack(data, stride, clo, 5, gl_lo, gl_hi, ix, sbuf_lo);
+      MPI_Isend(sbuf_lo, static_cast<int>(count), type, lower, tag_down, comm_, &req[nreq++]);
+    }
+    if (upper != MPI_PROC_NULL) {
+      const std::size_t count = pack(data, stride, chi, 5, gu_lo, gu_hi, ix, sbuf_hi);
+      MPI_Isend(sbuf_hi, static_cast<int>(count), type, upper, tag_up, comm_, &req[nreq++]);
+    }
+    MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE);
+    // from the lower neighbour's upper ghost (c_d = +1) into layer 0, from the
+    // upper neighbour's lower ghost (c_d = -1) into layer n-1
+    if (lower != MPI_PROC_NULL) unpack(data, stride, chi, 5, ol_lo, ol_hi, ix, rbuf_lo, false);
+    if (upper != MPI_PROC_NULL) unpack(data, stride, clo, 5, ou_lo, ou_hi, ix, rbuf_hi, false);
+  }
+}
+
+void HaloExchange::exchange_ghost_posts(Lattice &lattice) {
+  // The 19 post-collision values of every ghost cell into the lattice's
+  // ghost-post store, forward (x, y, z) as run(): layer cells that are owned
+  // give lattice.post(), those already delivered by an earlier dimension
+  // (ghost in a lower dimension) their ghost-post entry.
+  const MPI_Datatype type = MPI_DOUBLE;
+  for (int d = 0; d < 3; ++d) {
+    const int lower = decomp_.neighbour_rank[d][0];
+    const int upper = decomp_.neighbour_rank[d][1];
+    int own_lo[3], own_lo_hi[3], own_hi[3], own_hi_hi[3];
+    int gh_lo[3], gh_lo_hi[3], gh_hi[3], gh_hi_hi[3];
+    layer_range(n_, d, 0, own_lo, own_lo_hi);
+    layer_range(n_, d, n_[d] - 1, own_hi, own_hi_hi);
+    layer_range(n_, d, -1, gh_lo, gh_lo_hi);
+    layer_range(n_, d, n_[d], gh_hi, gh_hi_hi);
+    auto pack_posts = [&](const int lo[3], const int hi[3], double *buf) {
+      std::size_t p = 0;
+      for (int z = lo[2]; z <= hi[2]; ++z)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+          for (int x = lo[0]; x <= hi[0]; ++x) {
+            const std::size_t c = lattice.cell(x, y, z);
+            if (lattice.in_ghost_layer(c)) {
+              const double *g = lattice.ghost_post_slot(c);
+              for (int j = 0; j < kQ; ++j) buf[p++] = g[j];
+            } else {
+              for (int j = 0; j < kQ; ++j) buf[p++] = lattice.post(j, c);
+            }
+          }
+      return p;
+    };
+    auto unpack_posts = [&](const int lo[3], const int hi[3], const double *buf) {
+      std::size_t p = 0;
+      for (int z = lo[2]; z <= hi[2]; ++z)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+          for (int x = lo[0]; x <= hi[0]; ++x) {
+            double *g = lattice.ghost_post_slot(lattice.cell(x, y, z));
+            for (int j = 0; j < kQ; ++j) g[j] = buf[p++];
+          }
+    };
+    const std::size_t cells = layer_cells(n_, d);
+    if (lower == decomp_.rank || upper == decomp_.rank) {
+      post_buf_.resize(cells * kQ);
+      pack_posts(own_hi, own_hi_hi, post_buf_.data());
+      unpack_posts(gh_lo, gh_lo_hi, post_buf_.data());
+      pack_posts(own_lo, own_lo_hi, post_buf_.data());
+      unpack_posts(gh_hi, gh_hi_hi, post_buf_.data());
+      continue;
+    }
+    if (lower == MPI_PROC_NULL && upper == MPI_PROC_NULL) continue;
+    post_send_[0].resize(cells * kQ);
+    post_send_[1].resize(cells * kQ);
+    post_recv_[0].resize(cells * kQ);
+    post_recv_[1].resize(cells * kQ);
+    MPI_Request req[4];
+    int nreq = 0;
+    const int tag_up = 2 * d + 1, tag_down = 2 * d;
+    const int count = static_cast<int>(cells * kQ);
+    if (lower != MPI_PROC_NULL) MPI_Irecv(post_recv_[0].data(), count, type, lower, tag_up, comm_, &req[nreq++]);
+    if (upper != MPI_PROC_NULL) MPI_Irecv(post_recv_[1].data(), count, type, upper, tag_down, comm_, &req[nreq++]);
+    if (lower != MPI_PROC_NULL) {
+      pack_posts(own_lo, own_lo_hi, post_send_[0].data());
+      MPI_Isend(post_send_[0].data(), count, type, lower, tag_down, comm_, &req[nreq++]);
+    }
+    if (upper != MPI_PROC_NULL) {
+      pack_posts(own_hi, own_hi_hi, post_send_[1].data());
+      MPI_Isend(post_send_[1].data(), count, type, upper, tag_up, comm_, &req[nreq++]);
+    }
+    MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE);
+    if (lower != MPI_PROC_NULL) unpack_posts(gh_lo, gh_lo_hi, post_recv_[0].data());
+    if (upper != MPI_PROC_NULL) unpack_posts(gh_hi, gh_hi_hi, post_recv_[1].data());
+  }
+  lattice.set_ghost_posts_valid(true);
 }
 
 void HaloExchange::exchange_node_types(Lattice &lattice) {
@@ -267,6 +425,7 @@ long long HaloExchange::bytes_per_exchange() const {
       const int nb = decomp_.neighbour_rank[d][side];
       if (nb == MPI_PROC_NULL || nb == decomp_.rank) continue;
       bytes += static_cast<long long>(layer_cells(n_, d)) * per_face * static_cast<long long>(sizeof(double));
+      // (phase 0 sends 5 slots of the padded layer instead; with kAll also the ghost posts)
     }
   return bytes;
 }

@@ -2,11 +2,19 @@
 // a rank's Lattice block from the neighbouring blocks (and periodic images),
 // the parallel generalisation of copy_periodic_ghosts (lbm_boundary.h).
 //
-// Scheme: dimension by dimension (x, then y, then z). The pass along d sends
-// the owned boundary layers 0 and n_d-1 to the lower/upper neighbour and
-// receives the ghost layers -1 and n_d; the layers span the ghost cells of the
-// dimensions already done (< d) and the owned range of the others (> d), so
-// edge and corner ghosts arrive in two/three hops and are exact images.
+// What travels depends on the lattice's phase (lbm_lattice.h, in-place AA
+// streaming):
+//   phase 1 (post values local, A[opp j][x]): forward, dimension by dimension
+//     (x, then y, then z). The pass along d sends the owned boundary layers 0
+//     and n_d-1 to the lower/upper neighbour and receives the ghost layers -1
+//     and n_d; the layers span the ghost cells of the dimensions already done
+//     (< d) and the owned range of the others (> d), so edge and corner
+//     ghosts arrive in two/three hops and are exact images;
+//   phase 0 (post values streamed, A[j][x + c_j]): reverse. The odd sweep
+//     wrote, from owned nodes next to a face, into the ghost layer the values
+//     that belong to the neighbour's nodes; each pass (z, then y, then x, whole
+//     padded layers) sends them back and stores them in the neighbour's owned
+//     layer.
 //   * periodic dimension with proc_grid[d] == 1: local copy, no MPI;
 //   * neighbour MPI_PROC_NULL (non-periodic global face): the ghost layer is
 //     left untouched (box-face walls fill it after the exchange);
@@ -16,19 +24,16 @@
 // serial run (tested in tests/cpp/mpi_test_halo.cpp).
 //
 // Which populations (HaloMode):
-//   kAll    (default): all 19 populations of every ghost cell, so moments can
-//           be evaluated at ghost cells (Navier-slip walls, interpolation,
-//           output). Ghost values equal the image's values exactly.
-//   kInward: only the 5 populations per face that owned nodes pull across it
-//           (c_d = +1 into the lower ghost layer, c_d = -1 into the upper
-//           one): ~4x less traffic. Every value the pull kernel reads is
-//           exact; other ghost populations hold stale data. Edges/corners are
-//           still right, since a population pulled from a corner crosses
-//           each face involved. Not enough for readers of full ghost cells:
-//           the Navier-slip fit on a block one node thick along the wall
-//           normal (lbm_boundary.cpp) and the particle coupling's refill of
-//           uncovered nodes (coupling_core.cpp, density/moments of ghost
-//           neighbours); FluidSolver uses kAll in those cases.
+//   kAll    (default): every ghost cell's 19 post-collision values can be read
+//           afterwards (Lattice::post_any, Lattice::moments): in phase 1 all
+//           19 slots of every ghost cell, in phase 0 the reverse pass plus a
+//           forward copy of the 19 post values of the owned boundary layers
+//           into the lattice's ghost-post store. Needed by the Navier-slip fit
+//           on a block one node thick along the wall normal and by the
+//           particle coupling's refill (density and moments of ghost
+//           neighbours).
+//   kInward: only what the sweep reads: phase 1 the 5 slots per face that the
+//           sweep reads across it, phase 0 the reverse pass; ~4x less traffic.
 //
 // The exchange uses a duplicate of the decomposition's communicator (its own
 // tag space), so it never matches messages of LIGGGHTS's own communication.
@@ -57,7 +62,7 @@ class HaloExchange {
   HaloExchange(const HaloExchange &) = delete;
   HaloExchange &operator=(const HaloExchange &) = delete;
 
-  // Fill the ghost cells of lattice.src() (step 1 of lbm_lattice.h).
+  // Step 1 of lbm_lattice.h for the lattice's current phase (see above).
   void exchange(Lattice &lattice);
 
   // Fill the ghost cells of the node-type array. Ghost cells receive the
@@ -81,6 +86,9 @@ class HaloExchange {
  private:
   template <typename T>
   void run(T *data, std::size_t comp_stride, int ncomp, bool inward, bool fluid_to_ghost);
+  template <typename T>
+  void run_reverse(T *data, std::size_t stride);
+  void exchange_ghost_posts(Lattice &lattice);
   void check(const Lattice &lattice) const;
 
   BlockDecomposition decomp_;
@@ -88,12 +96,13 @@ class HaloExchange {
   MPI_Comm comm_ = MPI_COMM_NULL;  // duplicate of decomp_.comm
   int n_[3];                       // owned nodes
   // Per dimension: population lists for the lower/upper ghost layers.
-  int inward_lo_[3][5];  // directions with c_d = +1 (pulled from the lower ghost)
-  int inward_hi_[3][5];  // directions with c_d = -1 (pulled from the upper ghost)
+  int out_lo_[3][5];  // directions with c_d = -1 (leave through the lower face)
+  int out_hi_[3][5];  // directions with c_d = +1 (leave through the upper face)
   int all_[19];
   // Persistent buffers per dimension and side, in bytes (sized for 19 doubles
   // per layer cell of the largest layer).
   std::vector<unsigned char> send_[3][2], recv_[3][2];
+  std::vector<double> post_send_[2], post_recv_[2], post_buf_;  // ghost posts (phase 0, kAll)
 };
 
 }  // namespace lbm

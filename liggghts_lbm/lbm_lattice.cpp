@@ -1,13 +1,14 @@
 // Storage of one rank's D3Q19 block: construction, per-cell moments and
-// equilibrium initialisation, and the output helper compute_macroscopic().
-// See lbm_lattice.h for the layout and step order.
+// equilibrium initialisation, the ghost-post store and the output helper
+// compute_macroscopic(). See lbm_lattice.h for the layout and the phases.
 #include "lbm_lattice.h"
 
 #include <stdexcept>
 
 namespace lbm {
 
-Lattice::Lattice(int nx, int ny, int nz, const int offset[3], double rho0) : nx_(nx), ny_(ny), nz_(nz) {
+Lattice::Lattice(int nx, int ny, int nz, const int offset[3], double rho0, Precision precision)
+    : nx_(nx), ny_(ny), nz_(nz), precision_(precision) {
   if (nx < 1 || ny < 1 || nz < 1) throw std::invalid_argument("lbm::Lattice: block extents must be >= 1");
   for (int d = 0; d < 3; ++d) offset_[d] = offset ? offset[d] : 0;
   cell_count_ = static_cast<std::size_t>(nx + 2) * static_cast<std::size_t>(ny + 2) * static_cast<std::size_t>(nz + 2);
@@ -15,38 +16,83 @@ Lattice::Lattice(int nx, int ny, int nz, const int offset[3], double rho0) : nx_
   const std::ptrdiff_t sz = static_cast<std::ptrdiff_t>(stride_z());
   for (int i = 0; i < kQ; ++i) neighbour_offset_[i] = kCx[i] + kCy[i] * sy + kCz[i] * sz;
 
-  // Both buffers start at rest equilibrium everywhere (ghosts included), so
-  // every slot is finite even where the kernel never writes (non-fluid nodes).
-  src_.resize(static_cast<std::size_t>(kQ) * cell_count_);
-  dst_.resize(static_cast<std::size_t>(kQ) * cell_count_);
+  // Every slot (ghosts included) starts at rest equilibrium, so every slot is
+  // finite even where the kernel never writes (non-fluid nodes). Stored
+  // values are f - w_i (lbm_lattice.h): w_i (rho0 - 1).
+  const std::size_t n = static_cast<std::size_t>(kQ) * cell_count_;
+  if (single())
+    f32_.resize(n);
+  else
+    f64_.resize(n);
   for (int i = 0; i < kQ; ++i) {
-    const double feq = kWeight[i] * rho0;
-    double *s = src_.data() + static_cast<std::size_t>(i) * cell_count_;
-    double *t = dst_.data() + static_cast<std::size_t>(i) * cell_count_;
-    for (std::size_t c = 0; c < cell_count_; ++c) {
-      s[c] = feq;
-      t[c] = feq;
-    }
+    const double g = kWeight[i] * (rho0 - 1.0);
+    const std::size_t b = static_cast<std::size_t>(i) * cell_count_;
+    for (std::size_t c = 0; c < cell_count_; ++c) set_raw(b + c, g);
   }
   node_type_.assign(cell_count_, static_cast<std::uint8_t>(kGhost));
   for (int z = 0; z < nz; ++z)
     for (int y = 0; y < ny; ++y)
       for (int x = 0; x < nx; ++x) node_type_[cell(x, y, z)] = kFluid;
+  // ghost-post slabs: face 2d+s spans the padded extents of the other two dims
+  const std::size_t p[3] = {static_cast<std::size_t>(nx + 2), static_cast<std::size_t>(ny + 2),
+                            static_cast<std::size_t>(nz + 2)};
+  std::size_t base = 0;
+  for (int f = 0; f < 6; ++f) {
+    slab_base_[f] = base;
+    const int d = f / 2;
+    base += p[(d + 1) % 3] * p[(d + 2) % 3];
+  }
+}
+
+std::size_t Lattice::ghost_slab_offset(const int x[3]) const {
+  const int n[3] = {nx_, ny_, nz_};
+  int d = -1, side = 0;
+  for (int e = 2; e >= 0 && d < 0; --e) {
+    if (x[e] < 0) d = e, side = 0;
+    else if (x[e] >= n[e]) d = e, side = 1;
+  }
+  if (d < 0) throw std::logic_error("lbm::Lattice: ghost post of an owned cell");
+  const int a = (d + 1) % 3, b = (d + 2) % 3;
+  const std::size_t pa = static_cast<std::size_t>(n[a] + 2);
+  return slab_base_[2 * d + side] + static_cast<std::size_t>(x[b] + 1) * pa + static_cast<std::size_t>(x[a] + 1);
+}
+
+double *Lattice::ghost_post_slot(std::size_t c) {
+  if (ghost_posts_.empty()) ghost_posts_.assign((slab_base_[5] + slab_base_[5] - slab_base_[4]) * kQ, 0.0);
+  int x[3];
+  coords(c, x);
+  return ghost_posts_.data() + ghost_slab_offset(x) * kQ;
+}
+
+const double *Lattice::ghost_post(std::size_t c) const {
+  if (!ghost_posts_valid_ || ghost_posts_.empty())
+    throw std::logic_error(
+        "lbm::Lattice: post-collision values of a ghost cell read in phase 0 without a full halo exchange "
+        "(HaloMode::kAll) since the last sweep");
+  int x[3];
+  coords(c, x);
+  return ghost_posts_.data() + ghost_slab_offset(x) * kQ;
 }
 
 void Lattice::moments(std::size_t c, const double force[3], double &rho, double u[3]) const {
+  double f[kQ];
+  if (phase_ == 0 && node_type_[c] == kGhost) {
+    const double *g = ghost_post(c);
+    for (int i = 0; i < kQ; ++i) f[i] = g[i];
+  } else {
+    for (int i = 0; i < kQ; ++i) f[i] = post(i, c);
+  }
   double r = 0.0, jx = 0.0, jy = 0.0, jz = 0.0;
   for (int i = 0; i < kQ; ++i) {
-    const double f = src_[static_cast<std::size_t>(i) * cell_count_ + c];
-    r += f;
-    jx += kCx[i] * f;
-    jy += kCy[i] * f;
-    jz += kCz[i] * f;
+    r += f[i];
+    jx += kCx[i] * f[i];
+    jy += kCy[i] * f[i];
+    jz += kCz[i] * f[i];
   }
-  // src holds POST-collision populations. With Guo forcing the collision adds
-  // exactly F to the momentum (sum_i c_i f_i* = j + F), so the velocity the
-  // collision used, u = (j + F/2)/rho with j the PRE-collision momentum, is
-  // (sum_i c_i f_i* - F/2)/rho in terms of what src holds.
+  // Post-collision populations: with Guo forcing the collision adds exactly F
+  // to the momentum (sum_i c_i f_i* = j + F), so the velocity the collision
+  // used, u = (j + F/2)/rho with j the PRE-collision momentum, is
+  // (sum_i c_i f_i* - F/2)/rho.
   if (force) {
     jx -= 0.5 * force[0];
     jy -= 0.5 * force[1];
@@ -60,7 +106,8 @@ void Lattice::moments(std::size_t c, const double force[3], double &rho, double 
 }
 
 void Lattice::set_equilibrium(std::size_t c, double rho, const double u[3]) {
-  for (int i = 0; i < kQ; ++i) src_[static_cast<std::size_t>(i) * cell_count_ + c] = equilibrium(i, rho, u);
+  if (in_ghost_layer(c)) return;
+  for (int i = 0; i < kQ; ++i) set_post(i, c, equilibrium(i, rho, u));
 }
 
 void compute_macroscopic(const Lattice &lattice, const double force[3], double *rho, double *ux, double *uy,

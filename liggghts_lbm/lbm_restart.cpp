@@ -14,7 +14,11 @@ namespace lbm {
 namespace {
 
 constexpr char kMagic[8] = {'L', 'B', 'M', 'F', 'L', 'U', 'I', 'D'};
-constexpr std::int32_t kVersion = 1;
+// Version 2 (in-place streaming): populations stored shifted, f - w_i, as the
+// lattice holds them (bitwise restarts in single and double precision).
+// Version 1 (the two-grid solver): unshifted f; read and converted.
+constexpr std::int32_t kVersion = 2;
+constexpr std::int32_t kVersionUnshifted = 1;
 constexpr std::size_t kHeaderBytes = 8 + 4 + 3 * 4 + 3 * 8 + 8;
 
 template <typename T>
@@ -35,7 +39,7 @@ bool close(double a, double b) { return std::fabs(a - b) <= 1e-12 * std::max(std
 }  // namespace
 
 std::vector<char> pack_fluid_restart(const FluidSolver &solver) {
-  const std::vector<double> pops = solver.gather_populations(0);
+  const std::vector<double> pops = solver.gather_populations(0, /*shifted=*/true);
   int rank = 0;
   MPI_Comm_rank(solver.decomposition().comm, &rank);
   std::vector<char> blob;
@@ -78,9 +82,10 @@ void unpack_fluid_restart(const char *buf, std::size_t size, RestartHeader &h, s
     throw RestartError("fix lbm/fluid: restart data is not an lbm/fluid state (bad magic)");
   std::size_t p = 8;
   const std::int32_t version = get<std::int32_t>(buf, p);
-  if (version != kVersion)
-    throw RestartError("fix lbm/fluid: restart data version " + std::to_string(version) + ", expected " +
-                       std::to_string(kVersion));
+  if (version != kVersion && version != kVersionUnshifted)
+    throw RestartError("fix lbm/fluid: restart data version " + std::to_string(version) + ", this build reads " +
+                       std::to_string(kVersionUnshifted) + " and " + std::to_string(kVersion));
+  h.version = version;
   for (int d = 0; d < 3; ++d) h.global_nodes[d] = get<std::int32_t>(buf, p);
   h.dx = get<double>(buf, p);
   h.dt = get<double>(buf, p);
@@ -107,7 +112,7 @@ void apply_fluid_restart(FluidSolver &solver, const RestartHeader &h, const std:
     why << "rho " << h.rho << " kg/m^3 in the restart file, " << solver.units().rho() << " kg/m^3 now";
   if (!why.str().empty())
     throw RestartError("fix lbm/fluid: the restart file's fluid state does not fit this fix (" + why.str() + ")");
-  solver.scatter_populations(pops.data());
+  solver.scatter_populations(pops.data(), /*shifted=*/h.version >= 2);
   solver.set_steps_done(static_cast<long>(h.lbm_steps));
 }
 

@@ -1,7 +1,8 @@
 // Fluid state in LIGGGHTS restart files (fix lbm/fluid, restart_global = 1).
 // The blob is self-describing and independent of the rank count: a header
 // (magic, version, global lattice size, dx, dt, rho, LBM steps done) followed
-// by all populations in global node order (x fastest, then y, z; 19 per node).
+// by all post-collision populations in global node order (x fastest, then y,
+// z; 19 per node), shifted by the rest weights (f - w_i) from version 2 on.
 // write: the populations are gathered to rank 0 (FluidSolver::gather_populations);
 // read: every rank receives the whole blob from LIGGGHTS and takes its block.
 #pragma once
@@ -25,6 +26,7 @@ struct RestartHeader {
   std::int32_t global_nodes[3] = {0, 0, 0};
   double dx = 0.0, dt = 0.0, rho = 0.0;
   std::int64_t lbm_steps = 0;
+  std::int32_t version = 2;  // 1: unshifted populations (two-grid solver), 2: shifted f - w_i
 };
 
 // Collective. Returns the blob on rank 0 of the solver's communicator, an

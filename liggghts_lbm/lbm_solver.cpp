@@ -24,7 +24,8 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
     : decomp_(decomp),
       params_(params),
       collision_(params.collision),
-      lattice_(decomp.local_nodes[0], decomp.local_nodes[1], decomp.local_nodes[2], decomp.offset, 1.0) {
+      lattice_(decomp.local_nodes[0], decomp.local_nodes[1], decomp.local_nodes[2], decomp.offset, 1.0,
+               params.precision) {
   // Halo mode. The 5-population halo (HaloMode::kInward, ~4x less traffic)
   // supplies every ghost value the pull kernel and the box-face walls read,
   // except the Navier-slip fit on a block one node thick along the wall
@@ -90,31 +91,53 @@ FluidContext FluidSolver::context() {
 }
 
 void FluidSolver::step() {
+  StepTiming &t = timing_;
+  double t0 = MPI_Wtime();
   if (hooks_.empty()) {
     if (halo_inward_)
       halo_inward_->exchange(lattice_);
     else
       halo_->exchange(lattice_);
+    const double t1 = MPI_Wtime();
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
+    const double t2 = MPI_Wtime();
+    t.halo += t1 - t0;
+    t.walls += t2 - t1;
+    t0 = t2;
   } else {
-    // Coupled step: the hooks change owned nodes only (phase 1), then a second
-    // full halo re-synchronises the ghost copies before the walls and the
-    // links read them (phase 2); see lbm_coupling_hook.h.
+    // Coupled step: the hooks change owned nodes only (update_geometry), then
+    // a second full halo re-synchronises the ghost copies before the walls
+    // and the links read them (before_collide); see lbm_coupling_hook.h.
     halo_->exchange(lattice_);
+    const double t1 = MPI_Wtime();
     FluidContext ctx = context();
     for (CouplingHook *h : hooks_) h->update_geometry(ctx);
+    const double t2 = MPI_Wtime();
     halo_->exchange(lattice_);
+    const double t3 = MPI_Wtime();
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
+    const double t4 = MPI_Wtime();
     for (CouplingHook *h : hooks_) h->before_collide(ctx);
+    const double t5 = MPI_Wtime();
+    t.halo += (t1 - t0) + (t3 - t2);
+    t.geometry += t2 - t1;
+    t.walls += t4 - t3;
+    t.links += t5 - t4;
+    t0 = t5;
   }
   stream_collide(lattice_, collision_, nullptr);
-  lattice_.swap_buffers();
+  const double t6 = MPI_Wtime();
+  t.kernel += t6 - t0;
   ++steps_;
+  ++t.steps;
   if (!hooks_.empty()) {
     FluidContext ctx = context();
     for (CouplingHook *h : hooks_) h->after_step(ctx);
   }
+  const double t7 = MPI_Wtime();
+  t.after += t7 - t6;
   if (params_.check_every > 0 && steps_ % params_.check_every == 0) check_state();
+  t.checks += MPI_Wtime() - t7;
 }
 
 void FluidSolver::node_position(long long i, long long j, long long k, double x[3]) const {
@@ -300,7 +323,7 @@ void FluidSolver::plane_profile(int axis, std::vector<double> &rows, std::vector
   }
 }
 
-std::vector<double> FluidSolver::gather_populations(int root) const {
+std::vector<double> FluidSolver::gather_populations(int root, bool shifted) const {
   const Lattice &L = lattice_;
   const int nx = L.nx(), ny = L.ny(), nz = L.nz();
   std::vector<double> mine(static_cast<std::size_t>(nx) * ny * nz * kQ);
@@ -309,7 +332,7 @@ std::vector<double> FluidSolver::gather_populations(int root) const {
     for (int y = 0; y < ny; ++y)
       for (int x = 0; x < nx; ++x) {
         const std::size_t c = L.cell(x, y, z);
-        for (int i = 0; i < kQ; ++i) mine[p++] = L.src(i, c);
+        for (int i = 0; i < kQ; ++i) mine[p++] = shifted ? L.raw(L.post_index(i, c)) : L.post(i, c);
       }
   int rank = 0, size = 1;
   MPI_Comm comm = decomp_.comm;
@@ -355,7 +378,7 @@ std::vector<double> FluidSolver::gather_populations(int root) const {
   return global;
 }
 
-void FluidSolver::scatter_populations(const double *global) {
+void FluidSolver::scatter_populations(const double *global, bool shifted) {
   Lattice &L = lattice_;
   const long long gnx = decomp_.global_nodes[0], gny = decomp_.global_nodes[1];
   for (int z = 0; z < L.nz(); ++z)
@@ -364,7 +387,13 @@ void FluidSolver::scatter_populations(const double *global) {
         const long long gi =
             ((static_cast<long long>(z) + L.offset(2)) * gny + (y + L.offset(1))) * gnx + (x + L.offset(0));
         const std::size_t c = L.cell(x, y, z);
-        for (int i = 0; i < kQ; ++i) L.src(i, c) = global[gi * kQ + i];
+        for (int i = 0; i < kQ; ++i) {
+          const double v = global[gi * kQ + i];
+          if (shifted)
+            L.set_raw(L.post_index(i, c), v);
+          else
+            L.set_post(i, c, v);
+        }
       }
 }
 

@@ -45,6 +45,7 @@ struct SolverParams {
   double init_velocity_si[3] = {0, 0, 0};
   double mach_limit = 0.3;
   int check_every = 100;            // LBM steps between global NaN/Mach checks (0 = never)
+  Precision precision = Precision::kDouble;  // population storage (arithmetic is double)
 };
 
 // Global fluid diagnostics in SI units (collective to compute).
@@ -59,6 +60,19 @@ struct FluidDiagnostics {
   long long max_speed_node = -1;     // global linear node index of the max speed
   double max_density_deviation = 0.0;  // max |rho / rho0 - 1| over fluid nodes (acoustic/compression noise)
   long long max_density_node = -1;   // global linear node index of that maximum
+};
+
+// Wall-clock split of step() (seconds, cumulative, this rank).
+struct StepTiming {
+  double halo = 0.0;      // halo exchanges / periodic copies (both of a coupled step)
+  double walls = 0.0;     // box-face boundaries
+  double geometry = 0.0;  // hooks' update_geometry
+  double links = 0.0;     // hooks' before_collide
+  double kernel = 0.0;    // stream_collide
+  double after = 0.0;     // hooks' after_step
+  double checks = 0.0;    // periodic NaN/Mach checks
+  long steps = 0;
+  double total() const { return halo + walls + geometry + links + kernel + after + checks; }
 };
 
 class FluidSolver {
@@ -94,6 +108,8 @@ class FluidSolver {
   const double *body_force_lattice() const { return collision_.force; }
 
   long steps_done() const { return steps_; }
+  const StepTiming &timing() const { return timing_; }
+  void reset_timing() { timing_ = StepTiming(); }
   void set_steps_done(long n) { steps_ = n; }
 
   // Context handed to the hooks (also usable by output code).
@@ -117,11 +133,14 @@ class FluidSolver {
   void plane_profile(int axis, std::vector<double> &rows, std::vector<long long> &count) const;
 
   // Restart support, global node order (x fastest, then y, then z; 19
-  // populations per node, lbm_d3q19.h order), independent of the rank count.
-  // Collective: returns the whole lattice on `root`, an empty vector elsewhere.
-  std::vector<double> gather_populations(int root) const;
+  // post-collision populations per node, lbm_d3q19.h order), independent of
+  // the rank count and of the lattice's phase. shifted: the stored values
+  // f - w_i (exact in both precisions, so a restart continues bitwise),
+  // otherwise f. Collective: returns the whole lattice on `root`, an empty
+  // vector elsewhere.
+  std::vector<double> gather_populations(int root, bool shifted = false) const;
   // Every rank passes the whole global array; each takes its block.
-  void scatter_populations(const double *global);
+  void scatter_populations(const double *global, bool shifted = false);
 
  private:
   void apply_force();
@@ -134,6 +153,7 @@ class FluidSolver {
   std::unique_ptr<HaloExchange> halo_inward_;  // HaloMode::kInward for step() when sufficient; may be null
   std::vector<CouplingHook *> hooks_;
   long steps_ = 0;
+  StepTiming timing_;
   double last_mach_ = 0.0;
   long last_mach_step_ = -1;
 };

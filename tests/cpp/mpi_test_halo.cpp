@@ -74,16 +74,18 @@ double value_at(const int N[3], int gx, int gy, int gz, int i) {
 
 constexpr double kUntouched = -12345.0;
 
-// Fill owned nodes with value_at, ghosts with kUntouched.
+// Fill the slots A[i][c] (raw, phase 1: post values local) of owned nodes
+// with value_at, of ghosts with kUntouched.
 void fill(Lattice &lat, const BlockDecomposition &b) {
+  lat.set_phase(1);
   const int N[3] = {b.global_nodes[0], b.global_nodes[1], b.global_nodes[2]};
   for (int i = 0; i < kQ; ++i)
     for (int z = -1; z <= lat.nz(); ++z)
       for (int y = -1; y <= lat.ny(); ++y)
         for (int x = -1; x <= lat.nx(); ++x) {
           const bool owned = x >= 0 && x < lat.nx() && y >= 0 && y < lat.ny() && z >= 0 && z < lat.nz();
-          lat.src(i, lat.cell(x, y, z)) =
-              owned ? value_at(N, x + b.offset[0], y + b.offset[1], z + b.offset[2], i) : kUntouched;
+          lat.set_raw(static_cast<std::size_t>(i) * lat.cell_count() + lat.cell(x, y, z),
+                      owned ? value_at(N, x + b.offset[0], y + b.offset[1], z + b.offset[2], i) : kUntouched);
         }
 }
 
@@ -95,9 +97,10 @@ int image(int g, int n, bool periodic) {
   return (g + n) % n;
 }
 
-// Count wrong ghost values: in kAll mode every population must equal the
-// image (or stay kUntouched where there is no image); in kInward mode only
-// the populations pulled by an owned node are checked.
+// Count wrong ghost slots after a phase-1 exchange: in kAll mode every slot
+// must equal the image's (or stay kUntouched where there is no image); in
+// kInward mode only the slots the phase-1 sweep reads, A[k][g] with g - c_k
+// owned.
 long long check_ghosts(const Lattice &lat, const BlockDecomposition &b, HaloMode mode) {
   const int N[3] = {b.global_nodes[0], b.global_nodes[1], b.global_nodes[2]};
   const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
@@ -117,13 +120,13 @@ long long check_ghosts(const Lattice &lat, const BlockDecomposition &b, HaloMode
         }
         for (int i = 0; i < kQ; ++i) {
           if (mode == HaloMode::kInward) {
-            // pulled by owned node l + c_i?
+            // read by owned node l - c_i?
             const int c[3] = {kCx[i], kCy[i], kCz[i]};
             bool pulled = true;
-            for (int d = 0; d < 3; ++d) pulled = pulled && l[d] + c[d] >= 0 && l[d] + c[d] < n[d];
+            for (int d = 0; d < 3; ++d) pulled = pulled && l[d] - c[d] >= 0 && l[d] - c[d] < n[d];
             if (!pulled) continue;
           }
-          const double got = lat.src(i, lat.cell(x, y, z));
+          const double got = lat.raw(static_cast<std::size_t>(i) * lat.cell_count() + lat.cell(x, y, z));
           const double want = has_image ? value_at(N, g[0], g[1], g[2], i) : kUntouched;
           if (got != want) {
             if (bad < 5)
@@ -426,7 +429,6 @@ void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, i
     if (fc.walls) apply_face_boundaries(lat, faces, b.is_global_face, fc.params.force);
 #endif
     stream_collide(lat, fc.params, nullptr);
-    lat.swap_buffers();
   }
 }
 
@@ -438,7 +440,7 @@ std::vector<double> gather(const Lattice &lat, const BlockDecomposition &b) {
   for (int i = 0; i < kQ; ++i)
     for (int z = 0; z < lat.nz(); ++z)
       for (int y = 0; y < lat.ny(); ++y)
-        for (int x = 0; x < lat.nx(); ++x) mine[p++] = lat.src(i, lat.cell(x, y, z));
+        for (int x = 0; x < lat.nx(); ++x) mine[p++] = lat.post(i, lat.cell(x, y, z));
   std::vector<int> counts(b.nranks), displs(b.nranks);
   for (int r = 0; r < b.nranks; ++r) {
     counts[r] = kQ * b.all_local_nodes[3 * r] * b.all_local_nodes[3 * r + 1] * b.all_local_nodes[3 * r + 2];

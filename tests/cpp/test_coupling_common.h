@@ -67,7 +67,6 @@ struct Sim {
     lbm::apply_face_boundaries(lat, faces, global_face, cp.force);
     cpl.before_collide(ctx);
     lbm::stream_collide(lat, cp, &diag);
-    lat.swap_buffers();
     ++step_count;
   }
   // Sum of u over owned fluid nodes (Guo-corrected) and the fluid node count.

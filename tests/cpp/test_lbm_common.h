@@ -20,8 +20,9 @@ struct Sim {
   bool periodic[3] = {true, true, true};
   CollisionParams params;
 
-  Sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p)
-      : lat(nx, ny, nz, zero3()), faces(f), params(p) {
+  Sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p,
+      Precision prec = Precision::kDouble)
+      : lat(nx, ny, nz, zero3(), 1.0, prec), faces(f), params(p) {
     for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == FaceType::kPeriodic;
     mark_wall_ghosts(lat, faces, global);
   }
@@ -33,7 +34,6 @@ struct Sim {
     copy_periodic_ghosts(lat, periodic);
     apply_face_boundaries(lat, faces, global, params.force);
     stream_collide(lat, params, diag);
-    lat.swap_buffers();
   }
   void steps(int n) {
     for (int s = 0; s < n; ++s) step();
@@ -51,7 +51,7 @@ struct Sim {
     }
     return u;
   }
-  // Mass of the owned nodes from the populations held in src.
+  // Mass of the owned nodes from their post-collision populations.
   double mass() const {
     long double m = 0;
     for (int z = 0; z < lat.nz(); ++z)
@@ -59,7 +59,7 @@ struct Sim {
         for (int x = 0; x < lat.nx(); ++x) {
           const std::size_t c = lat.cell(x, y, z);
           if (lat.node_type(c) != kFluid) continue;
-          for (int i = 0; i < kQ; ++i) m += lat.src(i, c);
+          for (int i = 0; i < kQ; ++i) m += lat.post(i, c);
         }
     return static_cast<double>(m);
   }

@@ -62,10 +62,10 @@ void randomise(Sim &s, unsigned seed, double amp) {
         // and a random non-equilibrium part that keeps rho and j
         const std::size_t c = s.lat.cell(x, y, z);
         const double a = 0.1 * amp * d(gen);
-        s.lat.src(7, c) += a;
-        s.lat.src(8, c) += a;
-        s.lat.src(1, c) -= a;
-        s.lat.src(2, c) -= a;
+        s.lat.set_post(7, c, s.lat.post(7, c) + a);
+        s.lat.set_post(8, c, s.lat.post(8, c) + a);
+        s.lat.set_post(1, c, s.lat.post(1, c) - a);
+        s.lat.set_post(2, c, s.lat.post(2, c) - a);
       }
 }
 
@@ -128,11 +128,10 @@ TEST(LbmLes, CsZeroIsBitwiseIdenticalToLesOff) {
         copy_periodic_ghosts(b.lat, b.periodic);
         apply_face_boundaries(b.lat, b.faces, b.global, b.params.force);
         stream_collide_les_kernel(b.lat, b.params, nullptr);
-        b.lat.swap_buffers();
       }
-      const std::size_t bytes = sizeof(double) * kQ * a.lat.cell_count();
-      EXPECT_EQ(std::memcmp(a.lat.src(), c.lat.src(), bytes), 0);
-      EXPECT_EQ(std::memcmp(a.lat.src(), b.lat.src(), bytes), 0) << "LES kernel with Cs=0 differs";
+      const std::size_t bytes = a.lat.population_bytes();
+      EXPECT_EQ(std::memcmp(a.lat.slot_address(0), c.lat.slot_address(0), bytes), 0);
+      EXPECT_EQ(std::memcmp(a.lat.slot_address(0), b.lat.slot_address(0), bytes), 0) << "LES kernel with Cs=0 differs";
     }
   }
 }
@@ -236,8 +235,8 @@ TEST(LbmDiagnostics, ReportsFirstNonFiniteCell) {
   copy_periodic_ghosts(s.lat, s.periodic);
   // Poison what node (3,2,1) pulls in direction 5 and what (5,4,3) pulls in direction 0.
   const std::size_t c1 = s.lat.cell(3, 2, 1), c2 = s.lat.cell(5, 4, 3);
-  s.lat.src(5, c1 - s.lat.neighbour_offset(5)) = std::nan("");
-  s.lat.src(0, c2) = INFINITY;
+  s.lat.set_raw(s.lat.pull_index(5, c1), std::nan(""));
+  s.lat.set_raw(s.lat.pull_index(0, c2), INFINITY);
   StepDiagnostics d;
   stream_collide(s.lat, s.params, &d);
   EXPECT_EQ(d.nonfinite_cell, static_cast<long long>(c1));

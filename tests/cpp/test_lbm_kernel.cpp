@@ -13,9 +13,11 @@ using namespace lbm_test;
 
 namespace {
 
-void reference_step(const Lattice &L, const CollisionParams &p, std::vector<double> &out) {
+// Post-collision values ref[19 c + i] of every fluid cell from the
+// populations the next sweep reads (pull slots), straightforward per node.
+void reference_collide(const Lattice &L, const CollisionParams &p, std::vector<double> &out) {
   const std::size_t N = L.cell_count();
-  out.assign(L.dst(), L.dst() + kQ * N);
+  out.assign(kQ * N, 0.0);
   for (int z = 0; z < L.nz(); ++z)
     for (int y = 0; y < L.ny(); ++y)
       for (int x = 0; x < L.nx(); ++x) {
@@ -23,7 +25,7 @@ void reference_step(const Lattice &L, const CollisionParams &p, std::vector<doub
         if (L.node_type(c) != kFluid) continue;
         double f[kQ], rho = 0, j[3] = {0, 0, 0};
         for (int i = 0; i < kQ; ++i) {
-          f[i] = L.src(i, c - L.neighbour_offset(i));
+          f[i] = L.raw(L.pull_index(i, c)) + kWeight[i];
           rho += f[i];
           j[0] += kCx[i] * f[i];
           j[1] += kCy[i] * f[i];
@@ -57,7 +59,8 @@ void reference_step(const Lattice &L, const CollisionParams &p, std::vector<doub
           const double Sp = kWeight[i] * (9 * cu * cF - 3 * uF), Sm = kWeight[i] * 3 * cF;
           const double fp = 0.5 * (f[i] + f[o]), fm = 0.5 * (f[i] - f[o]);
           const double ep = 0.5 * (feq[i] + feq[o]), em = 0.5 * (feq[i] - feq[o]);
-          out[i * N + c] = f[i] - omp * (fp - ep) - omm * (fm - em) + (1 - 0.5 * omp) * Sp + (1 - 0.5 * omm) * Sm;
+          out[kQ * c + i] =
+              f[i] - omp * (fp - ep) - omm * (fm - em) + (1 - 0.5 * omp) * Sp + (1 - 0.5 * omm) * Sm;
         }
       }
 }
@@ -68,7 +71,8 @@ void random_state(Lattice &L, unsigned seed) {
   for (std::size_t c = 0; c < L.cell_count(); ++c) {
     const double u[3] = {0.05 * d(g), 0.05 * d(g), 0.05 * d(g)};
     L.set_equilibrium(c, 1 + 0.05 * d(g), u);
-    for (int i = 0; i < kQ; ++i) L.src(i, c) *= 1 + 0.02 * d(g);  // non-equilibrium part
+    if (L.in_ghost_layer(c)) continue;
+    for (int i = 0; i < kQ; ++i) L.set_post(i, c, L.post(i, c) * (1 + 0.02 * d(g)));  // non-equilibrium part
   }
   for (std::size_t c = 0; c < L.cell_count(); ++c)
     if (L.node_type(c) == kFluid && d(g) > 0.8) L.node_type(c) = kSolid;
@@ -77,6 +81,9 @@ void random_state(Lattice &L, unsigned seed) {
 }  // namespace
 
 TEST(LbmKernel, MatchesReferenceImplementation) {
+  // Both phases of the in-place sweep, both storage precisions: the sweep's
+  // post values equal the per-node reference computed from the values it
+  // read (single: up to the rounding of the stored f - w_i).
   const int off[3] = {0, 0, 0};
   struct Case {
     CollisionModel m;
@@ -86,49 +93,125 @@ TEST(LbmKernel, MatchesReferenceImplementation) {
   const Case cases[] = {{CollisionModel::kTRT, 0, 0},   {CollisionModel::kTRT, 0, 1e-4},
                         {CollisionModel::kTRT, 0.2, 0}, {CollisionModel::kTRT, 0.2, 1e-4},
                         {CollisionModel::kBGK, 0, 1e-4}, {CollisionModel::kBGK, 0.3, 1e-4}};
-  for (const Case &cs : cases) {
-    Lattice L(300, 3, 2, off);  // rows longer than one kernel chunk (128)
-    random_state(L, 11);
-    CollisionParams p;
-    p.model = cs.m;
-    p.tau = 0.62;
-    p.magic = 0.25;
-    p.smagorinsky_cs = cs.cs;
-    p.force[0] = cs.F;
-    p.force[1] = -0.5 * cs.F;
-    p.force[2] = 0.25 * cs.F;
-    std::vector<double> ref;
-    reference_step(L, p, ref);
-    StepDiagnostics d;
-    stream_collide(L, p, &d);
-    double emax = 0;
-    const std::size_t N = L.cell_count();
-    for (std::size_t k = 0; k < kQ * N; ++k) emax = std::fmax(emax, std::fabs(L.dst()[k] - ref[k]));
-    EXPECT_LT(emax, 1e-14) << "model " << int(cs.m) << " Cs " << cs.cs << " F " << cs.F;
-    // Non-fluid nodes untouched (ref copied dst there), diagnostics consistent.
-    double mass = 0;
-    for (int z = 0; z < L.nz(); ++z)
-      for (int y = 0; y < L.ny(); ++y)
-        for (int x = 0; x < L.nx(); ++x) {
-          const std::size_t c = L.cell(x, y, z);
-          if (L.node_type(c) != kFluid) continue;
-          for (int i = 0; i < kQ; ++i) mass += L.src(i, c - L.neighbour_offset(i));
-        }
-    EXPECT_NEAR(d.mass, mass, 1e-10);
-    EXPECT_EQ(d.nonfinite_cell, -1);
+  for (Precision prec : {Precision::kDouble, Precision::kSingle}) {
+    for (const Case &cs : cases) {
+      Lattice L(300, 3, 2, off, 1.0, prec);  // rows longer than one kernel chunk (128)
+      random_state(L, 11);
+      CollisionParams p;
+      p.model = cs.m;
+      p.tau = 0.62;
+      p.magic = 0.25;
+      p.smagorinsky_cs = cs.cs;
+      p.force[0] = cs.F;
+      p.force[1] = -0.5 * cs.F;
+      p.force[2] = 0.25 * cs.F;
+      for (int phase = 0; phase < 2; ++phase) {
+        ASSERT_EQ(L.phase(), phase);
+        std::vector<double> ref;
+        reference_collide(L, p, ref);
+        long double mass = 0;
+        for (int z = 0; z < L.nz(); ++z)
+          for (int y = 0; y < L.ny(); ++y)
+            for (int x = 0; x < L.nx(); ++x) {
+              const std::size_t c = L.cell(x, y, z);
+              if (L.node_type(c) != kFluid) continue;
+              for (int i = 0; i < kQ; ++i) mass += (long double)L.raw(L.pull_index(i, c)) + kWeight[i];
+            }
+        StepDiagnostics d;
+        stream_collide(L, p, &d);
+        ASSERT_EQ(L.phase(), 1 - phase);
+        double emax = 0, excess = 0;
+        for (int z = 0; z < L.nz(); ++z)
+          for (int y = 0; y < L.ny(); ++y)
+            for (int x = 0; x < L.nx(); ++x) {
+              const std::size_t c = L.cell(x, y, z);
+              if (L.node_type(c) != kFluid) continue;
+              for (int i = 0; i < kQ; ++i) {
+                const double r = ref[kQ * c + i];
+                const double e = std::fabs(L.post(i, c) - r);
+                const double tol = (prec == Precision::kSingle ? 6.0e-8 * std::fabs(r - kWeight[i]) : 0.0) + 1e-14;
+                emax = std::fmax(emax, e);
+                excess = std::fmax(excess, e - tol);
+              }
+            }
+        EXPECT_LE(excess, 0.0) << "model " << int(cs.m) << " Cs " << cs.cs << " F " << cs.F << " phase " << phase
+                               << " single " << (prec == Precision::kSingle) << " max error " << emax;
+        EXPECT_NEAR(d.mass, static_cast<double>(mass), 1e-10);
+        EXPECT_EQ(d.nonfinite_cell, -1);
+      }
+    }
   }
 }
 
-TEST(LbmKernel, StreamingStoresBitwiseIdentical) {
+namespace {
+// Independent reference of the whole fluid step on a periodic box: two
+// arrays, f_i(x) = f*_i(x - c_i) with periodic wrap, then reference_collide's
+// collision (on a scratch lattice holding f in its phase-0 pull slots).
+struct TwoGrid {
+  int n[3];
+  std::vector<double> f;  // post values, 19 per node, x fastest
+  double &at(int x, int y, int z, int i) { return f[kQ * ((static_cast<std::size_t>(z) * n[1] + y) * n[0] + x) + i]; }
+};
+}  // namespace
+
+TEST(LbmKernel, InPlaceStepsMatchTwoGridReference) {
+  // 7 full steps of the shipped step order (periodic copy, kernel) on a
+  // periodic box with body force and LES against a plain two-grid pull
+  // implementation: the AA pattern's even/odd phases and the periodic ghost
+  // handling (edges, corners) must give the same populations.
   const int off[3] = {0, 0, 0};
-  Lattice A(131, 4, 3, off), B(131, 4, 3, off);
-  random_state(A, 5);
-  random_state(B, 5);
-  CollisionParams p;
-  p.force[0] = 1e-5;
-  p.smagorinsky_cs = 0.1;
-  stream_collide(A, p, nullptr);
-  p.streaming_stores = true;
-  stream_collide(B, p, nullptr);
-  EXPECT_EQ(std::memcmp(A.dst(), B.dst(), sizeof(double) * kQ * A.cell_count()), 0);
+  const int n[3] = {9, 6, 5};
+  for (Precision prec : {Precision::kDouble, Precision::kSingle}) {
+    Lattice L(n[0], n[1], n[2], off, 1.0, prec);
+    for (std::size_t c = 0; c < L.cell_count(); ++c) {
+      if (L.in_ghost_layer(c)) continue;
+      int x[3];
+      L.coords(c, x);
+      const double u[3] = {0.03 * std::sin(0.7 * x[1] + 0.3 * x[2]), 0.02 * std::cos(0.5 * x[0]), 0.01 * std::sin(x[0] + x[1])};
+      L.set_equilibrium(c, 1.0 + 0.01 * std::cos(0.9 * x[2] + x[0]), u);
+      for (int i = 0; i < kQ; ++i) L.set_post(i, c, L.post(i, c) * (1 + 0.01 * std::sin(3.0 * i + x[0] - 2 * x[1])));
+    }
+    TwoGrid ref{{n[0], n[1], n[2]}, std::vector<double>(kQ * n[0] * n[1] * n[2])};
+    for (int z = 0; z < n[2]; ++z)
+      for (int y = 0; y < n[1]; ++y)
+        for (int x = 0; x < n[0]; ++x)
+          for (int i = 0; i < kQ; ++i) ref.at(x, y, z, i) = L.post(i, L.cell(x, y, z));
+    CollisionParams p;
+    p.tau = 0.58;
+    p.smagorinsky_cs = 0.15;
+    p.force[0] = 2e-5;
+    p.force[2] = -1e-5;
+    const bool per[3] = {true, true, true};
+    Lattice scratch(n[0], n[1], n[2], off);
+    std::vector<double> out;
+    double emax = 0;
+    for (int s = 0; s < 7; ++s) {
+      // reference: pull with wrap into the scratch lattice's pull slots, collide
+      for (int z = 0; z < n[2]; ++z)
+        for (int y = 0; y < n[1]; ++y)
+          for (int x = 0; x < n[0]; ++x)
+            for (int i = 0; i < kQ; ++i) {
+              const int xs = (x - kCx[i] + n[0]) % n[0], ys = (y - kCy[i] + n[1]) % n[1], zs = (z - kCz[i] + n[2]) % n[2];
+              scratch.set_raw(scratch.pull_index(i, scratch.cell(x, y, z)), ref.at(xs, ys, zs, i) - kWeight[i]);
+            }
+      reference_collide(scratch, p, out);
+      for (int z = 0; z < n[2]; ++z)
+        for (int y = 0; y < n[1]; ++y)
+          for (int x = 0; x < n[0]; ++x)
+            for (int i = 0; i < kQ; ++i) ref.at(x, y, z, i) = out[kQ * scratch.cell(x, y, z) + i];
+      // shipped: periodic copy + in-place kernel
+      copy_periodic_ghosts(L, per);
+      stream_collide(L, p, nullptr);
+      for (int z = 0; z < n[2]; ++z)
+        for (int y = 0; y < n[1]; ++y)
+          for (int x = 0; x < n[0]; ++x)
+            for (int i = 0; i < kQ; ++i) {
+              const double e = std::fabs(L.post(i, L.cell(x, y, z)) - ref.at(x, y, z, i));
+              emax = std::fmax(emax, e);
+              // single: the reference keeps double, the lattice rounds every step
+              if (prec == Precision::kSingle) ref.at(x, y, z, i) = L.post(i, L.cell(x, y, z));
+            }
+    }
+    EXPECT_LT(emax, prec == Precision::kDouble ? 1e-14 : 1e-8) << "single " << (prec == Precision::kSingle);
+  }
 }

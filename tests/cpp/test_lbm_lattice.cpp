@@ -47,8 +47,8 @@ TEST(LbmLattice, EquilibriumMomentsRoundTrip) {
   // Second moment of the equilibrium: rho (u u + cs^2 I).
   double pxy = 0, pzz = 0;
   for (int i = 0; i < kQ; ++i) {
-    pxy += kCx[i] * kCy[i] * L.src(i, c);
-    pzz += kCz[i] * kCz[i] * L.src(i, c);
+    pxy += kCx[i] * kCy[i] * L.post(i, c);
+    pzz += kCz[i] * kCz[i] * L.post(i, c);
   }
   EXPECT_NEAR(pxy, 1.07 * u0[0] * u0[1], 1e-15);
   EXPECT_NEAR(pzz, 1.07 * (u0[2] * u0[2] + kCs2), 1e-15);
@@ -73,37 +73,55 @@ TEST(LbmLattice, ComputeMacroscopic) {
 static int wrap(int a, int n) { return (a + n) % n; }
 
 TEST(LbmPeriodic, GhostsIncludingEdgesAndCornersMatchImages) {
+  // Phase 1 (post values local): every slot of a ghost cell equals its
+  // image's. Phase 0: the ghost-post store holds the image's 19 post values,
+  // and every value streamed out of the block came back to the image's slot.
   const int off[3] = {0, 0, 0};
   const int n[3] = {5, 4, 3};
-  for (int mask = 1; mask < 8; ++mask) {
-    Lattice L(n[0], n[1], n[2], off);
-    const bool per[3] = {(mask & 1) != 0, (mask & 2) != 0, (mask & 4) != 0};
-    for (int i = 0; i < kQ; ++i)
-      for (int z = 0; z < n[2]; ++z)
-        for (int y = 0; y < n[1]; ++y)
-          for (int x = 0; x < n[0]; ++x) L.src(i, L.cell(x, y, z)) = 1000.0 * i + 100 * z + 10 * y + x;
-    copy_periodic_ghosts(L, per);
-    int checked = 0;
-    for (int z = -1; z <= n[2]; ++z)
-      for (int y = -1; y <= n[1]; ++y)
-        for (int x = -1; x <= n[0]; ++x) {
-          const int a[3] = {x, y, z};
-          bool ghost = false, reachable = true;
-          int img[3];
-          for (int d = 0; d < 3; ++d) {
-            const bool out = a[d] < 0 || a[d] >= n[d];
-            ghost = ghost || out;
-            if (out && !per[d]) reachable = false;
-            img[d] = wrap(a[d], n[d]);
+  for (int phase = 0; phase < 2; ++phase)
+    for (int mask = 1; mask < 8; ++mask) {
+      Lattice L(n[0], n[1], n[2], off);
+      L.set_phase(phase);
+      const bool per[3] = {(mask & 1) != 0, (mask & 2) != 0, (mask & 4) != 0};
+      auto value = [](int i, int x, int y, int z) { return 1000.0 * i + 100 * z + 10 * y + x; };
+      for (int i = 0; i < kQ; ++i)
+        for (int z = 0; z < n[2]; ++z)
+          for (int y = 0; y < n[1]; ++y)
+            for (int x = 0; x < n[0]; ++x) L.set_post(i, L.cell(x, y, z), value(i, x, y, z));
+      copy_periodic_ghosts(L, per);
+      int checked = 0;
+      for (int z = -1; z <= n[2]; ++z)
+        for (int y = -1; y <= n[1]; ++y)
+          for (int x = -1; x <= n[0]; ++x) {
+            const int a[3] = {x, y, z};
+            bool ghost = false, reachable = true;
+            int img[3];
+            for (int d = 0; d < 3; ++d) {
+              const bool out = a[d] < 0 || a[d] >= n[d];
+              ghost = ghost || out;
+              if (out && !per[d]) reachable = false;
+              img[d] = wrap(a[d], n[d]);
+            }
+            if (!ghost || !reachable) continue;
+            const std::size_t g = L.cell(x, y, z), o = L.cell(img[0], img[1], img[2]);
+            for (int i = 0; i < kQ; ++i) {
+              if (phase == 1) {
+                ASSERT_EQ(L.post(i, g), L.post(i, o)) << "mask " << mask << " ghost " << x << "," << y << "," << z;
+              } else {
+                ASSERT_EQ(L.post_any(i, g), L.post(i, o)) << "mask " << mask << " ghost " << x << "," << y << "," << z;
+                // the value node g streams into the block arrived at its image's post slot
+                const int t[3] = {x + kCx[i], y + kCy[i], z + kCz[i]};
+                if (t[0] >= 0 && t[1] >= 0 && t[2] >= 0 && t[0] < n[0] && t[1] < n[1] && t[2] < n[2]) {
+                  ASSERT_EQ(L.raw(L.pull_index(i, L.cell(t[0], t[1], t[2]))) + kWeight[i],
+                            value(i, img[0], img[1], img[2]))
+                      << "mask " << mask << " ghost " << x << "," << y << "," << z << " direction " << i;
+                }
+              }
+            }
+            ++checked;
           }
-          if (!ghost || !reachable) continue;
-          for (int i = 0; i < kQ; ++i)
-            ASSERT_EQ(L.src(i, L.cell(x, y, z)), L.src(i, L.cell(img[0], img[1], img[2])))
-                << "mask " << mask << " ghost " << x << "," << y << "," << z;
-          ++checked;
-        }
-    EXPECT_GT(checked, 0);
-  }
+      EXPECT_GT(checked, 0);
+    }
 }
 
 TEST(LbmWalls, MarkWallGhosts) {
