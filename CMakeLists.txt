@@ -30,6 +30,14 @@ endif()
 # Lattice core: no LIGGGHTS dependency, unit-testable on its own.
 file(GLOB LBM_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_*.cpp)
 add_library(lbm_core STATIC ${LBM_CORE_SOURCES})
+# The kernel's vector body and its scalar remainder must round alike (a node's
+# result may not depend on where a row is cut into chunks, e.g. by the MPI
+# decomposition): no contraction of a*b+c into FMA, which GCC applies
+# differently to the two. -fno-math-errno -fno-trapping-math change no value
+# (the kernel never reads errno or FP exception flags) and let GCC vectorise
+# more freely: +15-25 % in single precision (docs/performance.md).
+set_source_files_properties(${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_collision.cpp PROPERTIES
+                            COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 target_include_directories(lbm_core PUBLIC ${CMAKE_SOURCE_DIR}/liggghts_lbm)
 target_link_libraries(lbm_core PUBLIC MPI::MPI_CXX Eigen3::Eigen PRIVATE lbm_warnings)
 set_target_properties(lbm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

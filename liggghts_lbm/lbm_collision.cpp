@@ -2,25 +2,34 @@
 // lbm_lattice.h for the phases, docs/lbm_core.md for the physics and the
 // performance notes).
 //
+// Shifted form throughout (Lehmann et al. 2022): the kernel works on the
+// stored g_i = f_i - w_i, never on f_i. Mass deviation drho = sum g_i, momentum
+// j = sum c_i g_i (the w_i cancel), and the shifted equilibrium
+//   g_i^eq = w_i (drho + rho (3 c.u + 4.5 (c.u)^2 - 1.5 u^2)),  rho = 1 + drho,
+// so no digit is spent on the rest state: single-precision storage and
+// arithmetic resolve the deviations, not the unit density.
+//
 // Structure: the owned block is swept row by row (x fastest); each row is split
 // into runs of consecutive kFluid nodes, each run into chunks of at most kChunk
-// nodes. LES off and no body force: one fused unit-stride loop per chunk (pass_fused):
-// pull the 19 populations into registers, moments, collision of the rest
-// population and the 9 opposite pairs, 19 stores. LES on or body force: two
+// nodes. Without LES, body force and bulk viscosity: one fused unit-stride
+// loop per chunk (pass_fused): 19 loads into registers, moments, collision of
+// the rest population and the 9 opposite pairs, 19 stores. Otherwise two
 // passes that the compiler vectorises:
-//   pass 1 ("moments"): load the 19 populations of every node of the chunk
-//     from its pull slots, compute rho, u (Guo), |u|^2, u.F and, with
-//     LES, the local relaxation rates; store them in small row buffers (L1);
-//   pass 2 ("collide"): for the rest direction and for each of the 9 opposite
-//     pairs (i, i+1) re-load the two loaded populations (now L1/L2 hits), do
-//     the TRT/BGK collision with Guo forcing and store them into the post slots.
-// Both evaluate the same expressions in the same order, so the LES kernel with
-// Cs = 0 reproduces the fused path bit for bit (tested).
-// Every direction-dependent coefficient is a compile-time constant (templates
-// over the direction index), so the hot loops have no per-direction branches
-// and no multiplications by 0 or +-1. Macroscopic fields are not written.
+//   pass 1 (pass_moments): load the 19 populations of every node of the chunk,
+//     compute the node state (node_moments: drho, rho, u (Guo), |u|^2, u.F,
+//     with LES the local rates, with bulk viscosity the trace correction) into
+//     small row buffers (L1);
+//   pass 2 (pass_rest, pass_pair): for the rest direction and for each of the
+//     9 opposite pairs re-load the two populations (L1 hits) and collide them
+//     (collide_rest, collide_pair), storing into the post slots.
+// Both paths use the same node_moments / collide_pair / collide_rest, so the
+// LES kernel with Cs = 0 reproduces the fused path bit for bit (tested).
+// Storage type T (double or float) and arithmetic type R are template
+// parameters: double storage computes in double, float storage in float
+// (docs/lbm_core.md: measured error and speed of both). Every
+// direction-dependent coefficient is a compile-time constant, so the hot
+// loops have no per-direction branches and no multiplications by 0 or +-1.
 #include "lbm_collision.h"
-
 
 #include <cmath>
 #include <cstdint>
@@ -35,35 +44,43 @@
 namespace lbm {
 namespace {
 
-constexpr int kChunk = 128;  // 19 pulled rows of 128 doubles = 19.5 KiB: stays in L1
+constexpr int kChunk = 128;  // 19 rows of 128 doubles = 19.5 KiB: stays in L1
 
+// Body force variants: none, along x only (the flume's downslope drive: the
+// Guo terms of the 9 directions normal to x reduce to -3 w u.F), general.
+constexpr int kNoForce = 0, kForceX = 1, kForceGeneral = 2;
+
+template <class R>
 struct KernelConsts {
-  double om_p = 0.0, om_m = 0.0;  // constant rates (LES off)
-  double tau0 = 0.0, lambda = 0.0;
-  double les_c = 0.0;  // 18 Cs^2
-  double force[3] = {0.0, 0.0, 0.0};
-  double cF[kQ] = {};  // c_i . F
-  double om_b = 0.0;   // bulk relaxation rate 1/bulk_tau (BULK kernels only)
+  R om_p = 0, om_m = 0;  // constant rates (LES off)
+  R tau0 = 0, lambda = 0;
+  R les_c = 0;  // 18 Cs^2
+  R force[3] = {0, 0, 0};
+  R cF[kQ] = {};  // c_i . F
+  R om_b = 0;     // bulk relaxation rate 1/bulk_tau (BULK kernels only)
 };
 
+template <class R>
 struct alignas(64) RowBuffers {
-  alignas(64) double rho[kChunk];
-  alignas(64) double ux[kChunk];
-  alignas(64) double uy[kChunk];
-  alignas(64) double uz[kChunk];
-  alignas(64) double usq[kChunk];  // |u|^2 (the 1.5 is applied by the users, as in pass_fused)
-  alignas(64) double uf[kChunk];   // u . F (forcing only)
-  alignas(64) double omp[kChunk];  // omega+ (LES only)
-  alignas(64) double omm[kChunk];  // omega- (LES only)
-  alignas(64) double bulk[kChunk];  // trace correction B (BULK only), see bulk_terms()
+  alignas(64) R drho[kChunk];
+  alignas(64) R rho[kChunk];
+  alignas(64) R ux[kChunk];
+  alignas(64) R uy[kChunk];
+  alignas(64) R uz[kChunk];
+  alignas(64) R usq[kChunk];   // |u|^2
+  alignas(64) R uf[kChunk];    // u . F (forcing only)
+  alignas(64) R omp[kChunk];   // omega+ (LES only; 2Q before les_rates)
+  alignas(64) R omm[kChunk];   // omega- (LES only)
+  alignas(64) R bulk[kChunk];  // trace correction B (BULK only), see bulk_terms()
 };
 
 struct alignas(64) DiagLanes {
-  alignas(64) double mass[kChunk];
+  alignas(64) double dmass[kChunk];  // sum of drho
   alignas(64) double mx[kChunk];
   alignas(64) double my[kChunk];
   alignas(64) double mz[kChunk];
   alignas(64) double u2max[kChunk];
+  long long nodes = 0;
 };
 
 // In-place sqrt of a[0..n) (arguments >= 0). std::sqrt in a loop is not
@@ -71,18 +88,31 @@ struct alignas(64) DiagLanes {
 // so the LES pass calls this on its row buffers instead.
 inline void sqrt_inplace(double *__restrict a, int n) {
   int x = 0;
-#if defined(__AVX__)
+#if defined(__AVX512F__)
+  for (; x + 8 <= n; x += 8) _mm512_storeu_pd(a + x, _mm512_sqrt_pd(_mm512_loadu_pd(a + x)));
+#elif defined(__AVX__)
   for (; x + 4 <= n; x += 4) _mm256_storeu_pd(a + x, _mm256_sqrt_pd(_mm256_loadu_pd(a + x)));
 #elif defined(__SSE2__)
   for (; x + 2 <= n; x += 2) _mm_storeu_pd(a + x, _mm_sqrt_pd(_mm_loadu_pd(a + x)));
 #endif
   for (; x < n; ++x) a[x] = std::sqrt(a[x]);
 }
+inline void sqrt_inplace(float *__restrict a, int n) {
+  int x = 0;
+#if defined(__AVX512F__)
+  for (; x + 16 <= n; x += 16) _mm512_storeu_ps(a + x, _mm512_sqrt_ps(_mm512_loadu_ps(a + x)));
+#elif defined(__AVX__)
+  for (; x + 8 <= n; x += 8) _mm256_storeu_ps(a + x, _mm256_sqrt_ps(_mm256_loadu_ps(a + x)));
+#elif defined(__SSE2__)
+  for (; x + 4 <= n; x += 4) _mm_storeu_ps(a + x, _mm_sqrt_ps(_mm_loadu_ps(a + x)));
+#endif
+  for (; x < n; ++x) a[x] = std::sqrt(a[x]);
+}
 
 // c . u for a lattice vector with compile-time components in {-1, 0, 1}
 // (at most two non-zero in D3Q19); no multiplications by 0 or 1.
-template <int CX, int CY, int CZ>
-inline double cdot(double ux, double uy, double uz) {
+template <int CX, int CY, int CZ, class R>
+__attribute__((always_inline)) inline R cdot(R ux, R uy, R uz) {
   static_assert(!(CX != 0 && CY != 0 && CZ != 0), "D3Q19 has no body diagonals");
   if constexpr (CX != 0 && CY != 0) {
     return (CX > 0 ? ux : -ux) + (CY > 0 ? uy : -uy);
@@ -97,85 +127,164 @@ inline double cdot(double ux, double uy, double uz) {
   } else if constexpr (CZ != 0) {
     return CZ > 0 ? uz : -uz;
   } else {
-    return 0.0;
+    return R(0);
   }
 }
 
-// Load of a stored (shifted) population as f = A + w_i, store of f as A = f - w_i
-// (lbm_lattice.h): double arithmetic whatever the storage precision.
-template <int I, class T>
-__attribute__((always_inline)) inline double ld(T v) {
-  return static_cast<double>(v) + kWeight[I];
-}
-template <int I, class T>
-__attribute__((always_inline)) inline T st(double f) {
-  return static_cast<T>(f - kWeight[I]);
+// The state of one node from its 19 shifted populations: the one moments
+// routine of every kernel variant.
+template <class R>
+struct NodeState {
+  R drho, rho, ux, uy, uz, usq, uf, q2, trace;
+};
+
+template <class R, bool LES, int FORCE, bool BULK>
+__attribute__((always_inline)) inline NodeState<R> node_moments(const R (&g)[kQ], const KernelConsts<R> &k) {
+  NodeState<R> s;
+  const R dr = ((g[0] + (g[1] + g[2])) + ((g[3] + g[4]) + (g[5] + g[6]))) +
+               (((g[7] + g[8]) + (g[9] + g[10])) + ((g[11] + g[12]) + (g[13] + g[14]))) +
+               ((g[15] + g[16]) + (g[17] + g[18]));
+  R jx = ((g[1] - g[2]) + (g[7] - g[8])) + ((g[9] - g[10]) + (g[11] - g[12])) + (g[15] - g[16]);
+  R jy = ((g[3] - g[4]) + (g[7] - g[8])) + ((g[13] - g[14]) + (g[16] - g[15])) + (g[17] - g[18]);
+  R jz = ((g[5] - g[6]) + (g[9] - g[10])) + ((g[12] - g[11]) + (g[13] - g[14])) + (g[18] - g[17]);
+  if constexpr (FORCE != kNoForce) {  // Guo et al. (2002): u = (j + F/2) / rho
+    jx += R(0.5) * k.force[0];
+    if constexpr (FORCE == kForceGeneral) {
+      jy += R(0.5) * k.force[1];
+      jz += R(0.5) * k.force[2];
+    }
+  }
+  const R r = R(1) + dr;
+  const R inv = R(1) / r;
+  s.drho = dr;
+  s.rho = r;
+  s.ux = jx * inv;
+  s.uy = jy * inv;
+  s.uz = jz * inv;
+  s.usq = s.ux * s.ux + s.uy * s.uy + s.uz * s.uz;
+  if constexpr (FORCE == kForceGeneral)
+    s.uf = s.ux * k.force[0] + s.uy * k.force[1] + s.uz * k.force[2];
+  else if constexpr (FORCE == kForceX)
+    s.uf = s.ux * k.force[0];
+  else
+    s.uf = R(0);
+  if constexpr (BULK) {
+    // trace of the non-equilibrium momentum flux, sum |c|^2 f - rho (|u|^2 + 3 cs^2)
+    // = sum |c|^2 g - drho - rho |u|^2 (sum w |c|^2 = 1), plus u.F: the trace
+    // of Guo's second-order source (its half-force part)
+    const R c2g = (((g[1] + g[2]) + (g[3] + g[4])) + (g[5] + g[6])) +
+                  R(2) * ((((g[7] + g[8]) + (g[9] + g[10])) + ((g[11] + g[12]) + (g[13] + g[14]))) +
+                          ((g[15] + g[16]) + (g[17] + g[18])));
+    R tr = c2g - dr - r * s.usq;
+    if constexpr (FORCE) tr += s.uf;
+    s.trace = tr;
+  } else {
+    s.trace = R(0);
+  }
+  if constexpr (LES) {
+    // Pi^neq = sum_i c_i c_i f_i - rho (u u + cs^2 I); with f = g + w the
+    // diagonal becomes sum c_a^2 g - rho u_a^2 - drho cs^2.
+    const R rux = r * s.ux, ruy = r * s.uy, ruz = r * s.uz, dcs2 = dr * R(kCs2);
+    const R pxx = (((g[1] + g[2]) + (g[7] + g[8])) + ((g[9] + g[10]) + (g[11] + g[12])) + (g[15] + g[16])) -
+                  (rux * s.ux + dcs2);
+    const R pyy = (((g[3] + g[4]) + (g[7] + g[8])) + ((g[13] + g[14]) + (g[15] + g[16])) + (g[17] + g[18])) -
+                  (ruy * s.uy + dcs2);
+    const R pzz = (((g[5] + g[6]) + (g[9] + g[10])) + ((g[11] + g[12]) + (g[13] + g[14])) + (g[17] + g[18])) -
+                  (ruz * s.uz + dcs2);
+    const R pxy = ((g[7] + g[8]) - (g[15] + g[16])) - rux * s.uy;
+    const R pxz = ((g[9] + g[10]) - (g[11] + g[12])) - rux * s.uz;
+    const R pyz = ((g[13] + g[14]) - (g[17] + g[18])) - ruy * s.uz;
+    // 2 Q = 2 Pi^neq : Pi^neq; the rates follow in les_rates() (sqrt vectorised)
+    s.q2 = R(2) * ((pxx * pxx + pyy * pyy + pzz * pzz) + R(2) * (pxy * pxy + pxz * pxz + pyz * pyz));
+  } else {
+    s.q2 = R(0);
+  }
+  return s;
 }
 
-// Pass 1: pulled moments of one chunk.
-template <class T, bool LES, bool FORCE, bool BGK, bool BULK>
-inline void pass_moments(const T *const *s, int n, RowBuffers &b, const KernelConsts &k) {
+// Collision of the rest population (TRT/BGK, Guo source, bulk correction B).
+// Rest weight such that the weights sum to exactly 1 in binary (lbm_d3q19.h).
+template <class R, int FORCE, bool BULK>
+__attribute__((always_inline)) inline R collide_rest(R g0, R drho, R rho, R usq, R uf, R op, R bulk) {
+  constexpr double w = kWeight[0];
+  const R geq = R(w) * (drho - R(1.5) * rho * usq);
+  R out = g0 - op * (g0 - geq);
+  if constexpr (BULK) out -= R(w) * bulk;  // |c_0|^2 - 1 = -1
+  if constexpr (FORCE) out += (R(1) - R(0.5) * op) * R(-3.0 * w) * uf;
+  return out;
+}
+
+// Collision of the opposite pair (I, I+1): TRT with rates op (symmetric) and
+// om (antisymmetric; BGK: om = op), Guo source split into
+// S^+ = w (9 (c.u)(c.F) - 3 u.F) and S^- = 3 w c.F with their own (1 - omega/2),
+// bulk correction w_i (|c_i|^2 - 1) B (zero on the axes).
+template <int I, class R, int FORCE, bool BULK>
+__attribute__((always_inline)) inline void collide_pair(R gi, R go, const NodeState<R> &s, R op, R om, R bulk,
+                                                        const KernelConsts<R> &k, R &oi, R &oo) {
+  constexpr int CX = kCx[I], CY = kCy[I], CZ = kCz[I];
+  constexpr double w = kWeight[I];
+  constexpr bool kDiagonal = (CX != 0) + (CY != 0) + (CZ != 0) == 2;
+  const R cu = cdot<CX, CY, CZ>(s.ux, s.uy, s.uz);
+  const R wr = R(w) * s.rho;
+  const R geq_p = wr * (R(4.5) * cu * cu - R(1.5) * s.usq) + R(w) * s.drho;
+  const R geq_m = wr * R(3) * cu;
+  const R dp = op * (R(0.5) * (gi + go) - geq_p);
+  const R dm = om * (R(0.5) * (gi - go) - geq_m);
+  if constexpr (FORCE == kForceX && CX == 0) {
+    // force along x only and c_i normal to it: c.F = 0, only the -3 w u.F part
+    const R sp = (R(1) - R(0.5) * op) * (R(-3.0 * w) * s.uf);
+    oi = gi - dp - dm + sp;
+    oo = go - dp + dm + sp;
+  } else if constexpr (FORCE != kNoForce) {
+    const R cf = FORCE == kForceX ? (CX > 0 ? k.force[0] : -k.force[0]) : k.cF[I];
+    const R sp = (R(1) - R(0.5) * op) * (R(9.0 * w) * cf * cu - R(3.0 * w) * s.uf);
+    const R sm = (R(1) - R(0.5) * om) * R(3.0 * w) * cf;
+    oi = gi - dp - dm + sp + sm;
+    oo = go - dp + dm + sp - sm;
+  } else {
+    oi = gi - dp - dm;
+    oo = go - dp + dm;
+  }
+  if constexpr (BULK && kDiagonal) {
+    const R bw = R(w) * bulk;
+    oi += bw;
+    oo += bw;
+  }
+}
+
+// Pass 1: state of every node of one chunk into the row buffers.
+template <class T, class R, bool LES, int FORCE, bool BULK>
+inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
   const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
   const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
   const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
   const T *__restrict s18 = s[18];
-  double *__restrict rho = b.rho;
-  double *__restrict bux = b.ux;
-  double *__restrict buy = b.uy;
-  double *__restrict buz = b.uz;
-  double *__restrict busq = b.usq;
-  double *__restrict buf = b.uf;
-  double *__restrict bomp = b.omp;
-  double *__restrict bbulk = b.bulk;
-  const double hfx = 0.5 * k.force[0], hfy = 0.5 * k.force[1], hfz = 0.5 * k.force[2];
-  const double fx = k.force[0], fy = k.force[1], fz = k.force[2];
+  R *__restrict bdr = b.drho;
+  R *__restrict brho = b.rho;
+  R *__restrict bux = b.ux;
+  R *__restrict buy = b.uy;
+  R *__restrict buz = b.uz;
+  R *__restrict busq = b.usq;
+  R *__restrict buf = b.uf;
+  R *__restrict bq = b.omp;
+  R *__restrict bbulk = b.bulk;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f0 = ld<0>(s0[x]), f1 = ld<1>(s1[x]), f2 = ld<2>(s2[x]), f3 = ld<3>(s3[x]), f4 = ld<4>(s4[x]), f5 = ld<5>(s5[x]), f6 = ld<6>(s6[x]);
-    const double f7 = ld<7>(s7[x]), f8 = ld<8>(s8[x]), f9 = ld<9>(s9[x]), f10 = ld<10>(s10[x]), f11 = ld<11>(s11[x]), f12 = ld<12>(s12[x]);
-    const double f13 = ld<13>(s13[x]), f14 = ld<14>(s14[x]), f15 = ld<15>(s15[x]), f16 = ld<16>(s16[x]), f17 = ld<17>(s17[x]), f18 = ld<18>(s18[x]);
-    const double r = ((f0 + (f1 + f2)) + ((f3 + f4) + (f5 + f6))) +
-                     (((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18));
-    double jx = ((f1 - f2) + (f7 - f8)) + ((f9 - f10) + (f11 - f12)) + (f15 - f16);
-    double jy = ((f3 - f4) + (f7 - f8)) + ((f13 - f14) + (f16 - f15)) + (f17 - f18);
-    double jz = ((f5 - f6) + (f9 - f10)) + ((f12 - f11) + (f13 - f14)) + (f18 - f17);
-    if constexpr (FORCE) {
-      jx += hfx;
-      jy += hfy;
-      jz += hfz;
-    }
-    const double inv = 1.0 / r;
-    const double ux = jx * inv, uy = jy * inv, uz = jz * inv;
-    rho[x] = r;
-    bux[x] = ux;
-    buy[x] = uy;
-    buz[x] = uz;
-    const double u2 = ux * ux + uy * uy + uz * uz;
-    busq[x] = u2;
-    if constexpr (FORCE) buf[x] = ux * fx + uy * fy + uz * fz;
-    if constexpr (BULK) {
-      // trace of the non-equilibrium momentum flux, sum |c|^2 f - rho (|u|^2 + 3 cs^2),
-      // plus u.F: the trace of Guo's second-order source (its half-force part)
-      const double c2f = (((f1 + f2) + (f3 + f4)) + (f5 + f6)) +
-                         2.0 * ((((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18)));
-      double tr = c2f - r * (u2 + 1.0);
-      if constexpr (FORCE) tr += ux * fx + uy * fy + uz * fz;
-      bbulk[x] = tr;
-    }
-    if constexpr (LES) {
-      // Non-equilibrium momentum flux Pi^neq = sum_i c_i c_i f_i - rho (u u + cs^2 I).
-      const double rux = r * ux, ruy = r * uy, ruz = r * uz, rcs2 = r * kCs2;
-      const double pxx = (((f1 + f2) + (f7 + f8)) + ((f9 + f10) + (f11 + f12)) + (f15 + f16)) - (rux * ux + rcs2);
-      const double pyy = (((f3 + f4) + (f7 + f8)) + ((f13 + f14) + (f15 + f16)) + (f17 + f18)) - (ruy * uy + rcs2);
-      const double pzz = (((f5 + f6) + (f9 + f10)) + ((f11 + f12) + (f13 + f14)) + (f17 + f18)) - (ruz * uz + rcs2);
-      const double pxy = ((f7 + f8) - (f15 + f16)) - rux * uy;
-      const double pxz = ((f9 + f10) - (f11 + f12)) - rux * uz;
-      const double pyz = ((f13 + f14) - (f17 + f18)) - ruy * uz;
-      // Q = Pi^neq : Pi^neq; the rates follow in les_rates() (sqrt vectorised).
-      bomp[x] = 2.0 * ((pxx * pxx + pyy * pyy + pzz * pzz) + 2.0 * (pxy * pxy + pxz * pxz + pyz * pyz));
-    }
+    const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
+                     R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
+                     R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
+    const NodeState<R> st = node_moments<R, LES, FORCE, BULK>(g, k);
+    bdr[x] = st.drho;
+    brho[x] = st.rho;
+    bux[x] = st.ux;
+    buy[x] = st.uy;
+    buz[x] = st.uz;
+    busq[x] = st.usq;
+    if constexpr (FORCE) buf[x] = st.uf;
+    if constexpr (BULK) bbulk[x] = st.trace;
+    if constexpr (LES) bq[x] = st.q2;
   }
 }
 
@@ -183,25 +292,25 @@ inline void pass_moments(const T *const *s, int n, RowBuffers &b, const KernelCo
 // Girimaji & Luo (2005), lattice units dx = dt = 1:
 //   tau = tau0 + tau_t,  tau_t = (sqrt(tau0^2 + 18 Cs^2 sqrt(2 Q) / rho) - tau0) / 2,
 // omega+ = 1/tau, omega- from the magic parameter (TRT) or = omega+ (BGK).
-template <bool BGK>
-inline void les_rates(int n, RowBuffers &b, const KernelConsts &k) {
-  double *__restrict a = b.omp;
-  double *__restrict om = b.omm;
-  const double *__restrict rho = b.rho;
-  const double tau0 = k.tau0, tau0sq = k.tau0 * k.tau0, les_c = k.les_c, lambda = k.lambda;
+template <class R, bool BGK>
+inline void les_rates(int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
+  R *__restrict a = b.omp;
+  R *__restrict om = b.omm;
+  const R *__restrict rho = b.rho;
+  const R tau0 = k.tau0, tau0sq = k.tau0 * k.tau0, les_c = k.les_c, lambda = k.lambda;
   sqrt_inplace(a, n);  // sqrt(2Q)
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) a[x] = tau0sq + les_c * a[x] / rho[x];
   sqrt_inplace(a, n);
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double tau = 0.5 * (tau0 + a[x]);
-    const double omp = 1.0 / tau;
+    const R tau = R(0.5) * (tau0 + a[x]);
+    const R omp = R(1) / tau;
     a[x] = omp;
     if constexpr (BGK) {
       om[x] = omp;
     } else {
-      om[x] = 1.0 / (0.5 + lambda / (tau - 0.5));
+      om[x] = R(1) / (R(0.5) + lambda / (tau - R(0.5)));
     }
   }
 }
@@ -213,218 +322,133 @@ inline void les_rates(int n, RowBuffers &b, const KernelConsts &k) {
 // does it: it carries no mass or momentum, an isotropic second moment
 // (omega+ - omega_b) T I / 3, and is zero for the 6 axis directions, so only
 // the rest and the 12 diagonal populations change. Leaves B = (3/2)(omega+ - omega_b) T.
-template <bool LES>
-inline void bulk_terms(int n, RowBuffers &b, const KernelConsts &k) {
-  double *__restrict t = b.bulk;
-  const double *__restrict bomp = b.omp;
-  const double om_c = k.om_p, om_b = k.om_b;
+template <class R, bool LES>
+inline void bulk_terms(int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
+  R *__restrict t = b.bulk;
+  const R *__restrict bomp = b.omp;
+  const R om_c = k.om_p, om_b = k.om_b;
 #pragma GCC ivdep
-  for (int x = 0; x < n; ++x) t[x] *= 1.5 * ((LES ? bomp[x] : om_c) - om_b);
+  for (int x = 0; x < n; ++x) t[x] *= R(1.5) * ((LES ? bomp[x] : om_c) - om_b);
 }
 
 // Pass 2, rest population.
-template <class T, bool LES, bool FORCE, bool BULK>
-inline void pass_rest(const T *const *s, T *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
-  // Rest weight chosen so that the weights sum to exactly 1 in binary:
-  // fl(1/3) + 6 fl(1/18) + 12 fl(1/36) = 1 - 5.6e-17, which would make the
-  // equilibrium lose omega * 5.6e-17 * rho of mass per node and step (a
-  // systematic drift of ~1e-12 per 1e4 steps); 1 - (6 w1 + 12 w7) is exact.
-  constexpr double w = 1.0 - (6.0 * kWeight[1] + 12.0 * kWeight[7]);
+template <class T, class R, bool LES, int FORCE, bool BULK>
+inline void pass_rest(const T *const *s, T *const *d, int n, const RowBuffers<R> &b, const KernelConsts<R> &k) {
   const T *__restrict s0 = s[0];
   T *__restrict d0 = d[0];
-  const double *__restrict rho = b.rho;
-  const double *__restrict usq = b.usq;
-  const double *__restrict uf = b.uf;
-  const double *__restrict bomp = b.omp;
-  const double *__restrict bbulk = b.bulk;
-  const double om_c = k.om_p;
-  const double src_c = (1.0 - 0.5 * k.om_p) * w * -3.0;
+  const R *__restrict drho = b.drho;
+  const R *__restrict rho = b.rho;
+  const R *__restrict usq = b.usq;
+  const R *__restrict uf = b.uf;
+  const R *__restrict bomp = b.omp;
+  const R *__restrict bbulk = b.bulk;
+  const R om_c = k.om_p;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f = ld<0>(s0[x]);
-    const double op = LES ? bomp[x] : om_c;
-    double out = f - op * (f - w * rho[x] * (1.0 - 1.5 * usq[x]));
-    if constexpr (BULK) out -= w * bbulk[x];  // |c_0|^2 - 1 = -1
-    if constexpr (FORCE) {
-      if constexpr (LES) {
-        out += (1.0 - 0.5 * op) * w * -3.0 * uf[x];
-      } else {
-        out += src_c * uf[x];
-      }
-    }
-    d0[x] = st<0, T>(out);
+    const R op = LES ? bomp[x] : om_c;
+    d0[x] = T(collide_rest<R, FORCE, BULK>(R(s0[x]), drho[x], rho[x], usq[x], FORCE ? uf[x] : R(0), op,
+                                           BULK ? bbulk[x] : R(0)));
   }
 }
 
 // Pass 2, opposite pair (I, I+1), I odd.
-template <class T, int I, bool LES, bool FORCE, bool BULK>
-inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers &b, const KernelConsts &k) {
+template <class T, class R, int I, bool LES, int FORCE, bool BULK>
+inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers<R> &b, const KernelConsts<R> &k) {
   constexpr int O = kOpposite[I];
   static_assert(O == I + 1, "pairs are (odd, odd + 1)");
-  constexpr int CX = kCx[I], CY = kCy[I], CZ = kCz[I];
-  constexpr double w = kWeight[I];
   const T *__restrict si = s[I];
   const T *__restrict so = s[O];
   T *__restrict di = d[I];
   T *__restrict dO = d[O];
-  const double *__restrict rho = b.rho;
-  const double *__restrict ux = b.ux;
-  const double *__restrict uy = b.uy;
-  const double *__restrict uz = b.uz;
-  const double *__restrict usq = b.usq;
-  const double *__restrict uf = b.uf;
-  const double *__restrict bomp = b.omp;
-  const double *__restrict bomm = b.omm;
-  const double *__restrict bbulk = b.bulk;
-  // the bulk correction is w_i (|c_i|^2 - 1) B: zero on the axes, +w B on the diagonals
-  constexpr bool kDiagonal = (CX != 0) + (CY != 0) + (CZ != 0) == 2;
-  const double omp_c = k.om_p, omm_c = k.om_m;
-  const double cf = k.cF[I];
-  const double w9cf = 9.0 * w * cf, w3 = 3.0 * w;
-  const double sp_c = 1.0 - 0.5 * k.om_p;             // (1 - omega+/2), LES off
-  const double sm_c = (1.0 - 0.5 * k.om_m) * w3 * cf;  // (1 - omega-/2) S_i^-, LES off
+  const R *__restrict drho = b.drho;
+  const R *__restrict rho = b.rho;
+  const R *__restrict ux = b.ux;
+  const R *__restrict uy = b.uy;
+  const R *__restrict uz = b.uz;
+  const R *__restrict usq = b.usq;
+  const R *__restrict uf = b.uf;
+  const R *__restrict bomp = b.omp;
+  const R *__restrict bomm = b.omm;
+  const R *__restrict bbulk = b.bulk;
+  const R omp_c = k.om_p, omm_c = k.om_m;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double fi = ld<I>(si[x]), fo = ld<O>(so[x]);
-    const double cu = cdot<CX, CY, CZ>(ux[x], uy[x], uz[x]);
-    const double wr = w * rho[x];
-    const double feq_p = wr * (1.0 + 4.5 * cu * cu - 1.5 * usq[x]);
-    const double feq_m = wr * 3.0 * cu;
-    const double op = LES ? bomp[x] : omp_c;
-    const double om = LES ? bomm[x] : omm_c;
-    const double dp = op * (0.5 * (fi + fo) - feq_p);
-    const double dm = om * (0.5 * (fi - fo) - feq_m);
-    double oi, oo;
-    if constexpr (FORCE) {
-      // Guo source split into S^+ = w (9 (c.u)(c.F) - 3 u.F), S^- = 3 w c.F,
-      // each with its own (1 - omega/2) prefactor.
-      const double sp = (LES ? (1.0 - 0.5 * op) : sp_c) * (w9cf * cu - w3 * uf[x]);
-      const double sm = LES ? (1.0 - 0.5 * om) * w3 * cf : sm_c;
-      oi = fi - dp - dm + sp + sm;
-      oo = fo - dp + dm + sp - sm;
-    } else {
-      oi = fi - dp - dm;
-      oo = fo - dp + dm;
-    }
-    if constexpr (BULK && kDiagonal) {
-      const double bw = w * bbulk[x];
-      oi += bw;
-      oo += bw;
-    }
-    di[x] = st<I, T>(oi);
-    dO[x] = st<O, T>(oo);
+    NodeState<R> st;
+    st.drho = drho[x];
+    st.rho = rho[x];
+    st.ux = ux[x];
+    st.uy = uy[x];
+    st.uz = uz[x];
+    st.usq = usq[x];
+    st.uf = FORCE ? uf[x] : R(0);
+    R oi, oo;
+    collide_pair<I, R, FORCE, BULK>(R(si[x]), R(so[x]), st, LES ? bomp[x] : omp_c, LES ? bomm[x] : omm_c,
+                                    BULK ? bbulk[x] : R(0), k, oi, oo);
+    di[x] = T(oi);
+    dO[x] = T(oo);
   }
 }
 
-template <class T, bool LES, bool FORCE, bool BULK, int... P>
-inline void pass_all_pairs(const T *const *s, T *const *d, int n, const RowBuffers &b,
-                           const KernelConsts &k, std::integer_sequence<int, P...>) {
-  (pass_pair<T, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
+template <class T, class R, bool LES, int FORCE, bool BULK, int... P>
+inline void pass_all_pairs(const T *const *s, T *const *d, int n, const RowBuffers<R> &b, const KernelConsts<R> &k,
+                           std::integer_sequence<int, P...>) {
+  (pass_pair<T, R, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
 }
 
-// Collision of one opposite pair (I, I+1) from values in registers; the
-// same expressions, in the same order, as pass_pair<I, false, FORCE> (so the
-// fused and the two-pass paths give identical bits).
-template <int I, bool FORCE>
-__attribute__((always_inline)) inline void collide_pair(double fi, double fo, double r, double ux, double uy,
-                                                        double uz, double usq, double uf, const KernelConsts &k,
-                                                        double &oi, double &oo) {
-  constexpr int CX = kCx[I], CY = kCy[I], CZ = kCz[I];
-  constexpr double w = kWeight[I];
-  const double cu = cdot<CX, CY, CZ>(ux, uy, uz);
-  const double wr = w * r;
-  const double feq_p = wr * (1.0 + 4.5 * cu * cu - 1.5 * usq);
-  const double feq_m = wr * 3.0 * cu;
-  const double dp = k.om_p * (0.5 * (fi + fo) - feq_p);
-  const double dm = k.om_m * (0.5 * (fi - fo) - feq_m);
-  if constexpr (FORCE) {
-    const double cf = k.cF[I];
-    const double w9cf = 9.0 * w * cf, w3 = 3.0 * w;
-    const double sp = (1.0 - 0.5 * k.om_p) * (w9cf * cu - w3 * uf);
-    const double sm = (1.0 - 0.5 * k.om_m) * w3 * cf;
-    oi = fi - dp - dm + sp + sm;
-    oo = fo - dp + dm + sp - sm;
-  } else {
-    oi = fi - dp - dm;
-    oo = fo - dp + dm;
-  }
+template <int I, class T, class R, int FORCE>
+__attribute__((always_inline)) inline void fused_pair(const R (&g)[kQ], const NodeState<R> &st,
+                                                      const KernelConsts<R> &k, T *const *d, int x) {
+  R a, c;
+  collide_pair<I, R, FORCE, false>(g[I], g[I + 1], st, k.om_p, k.om_m, R(0), k, a, c);
+  d[I][x] = T(a);
+  d[I + 1][x] = T(c);
 }
 
-// Single fused pass (LES off): pull, moments and collision of every node in
-// one loop, all 19 populations in registers (one AVX-512/AVX2 vector of
-// nodes at a time), 19 loads and 19 stores per node and no row buffers except
-// rho/u for the optional diagnostics. Same arithmetic as pass_moments +
-// pass_rest + pass_pair (bitwise identical results).
-template <class T, bool FORCE, bool DIAG>
-inline void pass_fused(const T *const *s, T *const *d, int n, RowBuffers &b, const KernelConsts &k) {
+// Single fused pass (LES and bulk off): loads, moments and collision of every
+// node in one loop, all 19 populations in registers (one vector of nodes at a
+// time), 19 loads and 19 stores per node. Same functions as the two passes
+// (bitwise identical results).
+template <class T, class R, int FORCE, bool DIAG>
+inline void pass_fused(const T *const *s, T *const *dp, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
   const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
   const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
   const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
   const T *__restrict s18 = s[18];
-  T *__restrict d0 = d[0], *__restrict d1 = d[1], *__restrict d2 = d[2], *__restrict d3 = d[3];
-  T *__restrict d4 = d[4], *__restrict d5 = d[5], *__restrict d6 = d[6], *__restrict d7 = d[7];
-  T *__restrict d8 = d[8], *__restrict d9 = d[9], *__restrict d10 = d[10], *__restrict d11 = d[11];
-  T *__restrict d12 = d[12], *__restrict d13 = d[13], *__restrict d14 = d[14];
-  T *__restrict d15 = d[15], *__restrict d16 = d[16], *__restrict d17 = d[17];
-  T *__restrict d18 = d[18];
-  double *__restrict brho = b.rho;
-  double *__restrict bux = b.ux;
-  double *__restrict buy = b.uy;
-  double *__restrict buz = b.uz;
-  const double hfx = 0.5 * k.force[0], hfy = 0.5 * k.force[1], hfz = 0.5 * k.force[2];
-  const double fx = k.force[0], fy = k.force[1], fz = k.force[2];
-  constexpr double w0 = 1.0 - (6.0 * kWeight[1] + 12.0 * kWeight[7]);
-  const double om_c = k.om_p;
-  const double src_c = (1.0 - 0.5 * k.om_p) * w0 * -3.0;
+  T *__restrict d0 = dp[0], *__restrict d1 = dp[1], *__restrict d2 = dp[2], *__restrict d3 = dp[3];
+  T *__restrict d4 = dp[4], *__restrict d5 = dp[5], *__restrict d6 = dp[6], *__restrict d7 = dp[7];
+  T *__restrict d8 = dp[8], *__restrict d9 = dp[9], *__restrict d10 = dp[10], *__restrict d11 = dp[11];
+  T *__restrict d12 = dp[12], *__restrict d13 = dp[13], *__restrict d14 = dp[14];
+  T *__restrict d15 = dp[15], *__restrict d16 = dp[16], *__restrict d17 = dp[17];
+  T *__restrict d18 = dp[18];
+  T *const d[kQ] = {d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16, d17, d18};
+  R *__restrict bdr = b.drho;
+  R *__restrict bux = b.ux;
+  R *__restrict buy = b.uy;
+  R *__restrict buz = b.uz;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
-    const double f0 = ld<0>(s0[x]), f1 = ld<1>(s1[x]), f2 = ld<2>(s2[x]), f3 = ld<3>(s3[x]), f4 = ld<4>(s4[x]), f5 = ld<5>(s5[x]), f6 = ld<6>(s6[x]);
-    const double f7 = ld<7>(s7[x]), f8 = ld<8>(s8[x]), f9 = ld<9>(s9[x]), f10 = ld<10>(s10[x]), f11 = ld<11>(s11[x]), f12 = ld<12>(s12[x]);
-    const double f13 = ld<13>(s13[x]), f14 = ld<14>(s14[x]), f15 = ld<15>(s15[x]), f16 = ld<16>(s16[x]), f17 = ld<17>(s17[x]), f18 = ld<18>(s18[x]);
-    const double r = ((f0 + (f1 + f2)) + ((f3 + f4) + (f5 + f6))) +
-                     (((f7 + f8) + (f9 + f10)) + ((f11 + f12) + (f13 + f14))) + ((f15 + f16) + (f17 + f18));
-    double jx = ((f1 - f2) + (f7 - f8)) + ((f9 - f10) + (f11 - f12)) + (f15 - f16);
-    double jy = ((f3 - f4) + (f7 - f8)) + ((f13 - f14) + (f16 - f15)) + (f17 - f18);
-    double jz = ((f5 - f6) + (f9 - f10)) + ((f12 - f11) + (f13 - f14)) + (f18 - f17);
-    if constexpr (FORCE) {
-      jx += hfx;
-      jy += hfy;
-      jz += hfz;
-    }
-    const double inv = 1.0 / r;
-    const double ux = jx * inv, uy = jy * inv, uz = jz * inv;
-    const double usq = ux * ux + uy * uy + uz * uz;  // |u|^2; 1.5 applied in the same statements as in pass 2
-    const double uf = FORCE ? ux * fx + uy * fy + uz * fz : 0.0;
+    const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
+                     R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
+                     R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
+    const NodeState<R> st = node_moments<R, false, FORCE, false>(g, k);
     if constexpr (DIAG) {
-      brho[x] = r;
-      bux[x] = ux;
-      buy[x] = uy;
-      buz[x] = uz;
+      bdr[x] = st.drho;
+      bux[x] = st.ux;
+      buy[x] = st.uy;
+      buz[x] = st.uz;
     }
-    double out0 = f0 - om_c * (f0 - w0 * r * (1.0 - 1.5 * usq));
-    if constexpr (FORCE) out0 += src_c * uf;
-    d0[x] = st<0, T>(out0);
-    double a, c;
-    collide_pair<1, FORCE>(f1, f2, r, ux, uy, uz, usq, uf, k, a, c);
-    d1[x] = st<1, T>(a), d2[x] = st<2, T>(c);
-    collide_pair<3, FORCE>(f3, f4, r, ux, uy, uz, usq, uf, k, a, c);
-    d3[x] = st<3, T>(a), d4[x] = st<4, T>(c);
-    collide_pair<5, FORCE>(f5, f6, r, ux, uy, uz, usq, uf, k, a, c);
-    d5[x] = st<5, T>(a), d6[x] = st<6, T>(c);
-    collide_pair<7, FORCE>(f7, f8, r, ux, uy, uz, usq, uf, k, a, c);
-    d7[x] = st<7, T>(a), d8[x] = st<8, T>(c);
-    collide_pair<9, FORCE>(f9, f10, r, ux, uy, uz, usq, uf, k, a, c);
-    d9[x] = st<9, T>(a), d10[x] = st<10, T>(c);
-    collide_pair<11, FORCE>(f11, f12, r, ux, uy, uz, usq, uf, k, a, c);
-    d11[x] = st<11, T>(a), d12[x] = st<12, T>(c);
-    collide_pair<13, FORCE>(f13, f14, r, ux, uy, uz, usq, uf, k, a, c);
-    d13[x] = st<13, T>(a), d14[x] = st<14, T>(c);
-    collide_pair<15, FORCE>(f15, f16, r, ux, uy, uz, usq, uf, k, a, c);
-    d15[x] = st<15, T>(a), d16[x] = st<16, T>(c);
-    collide_pair<17, FORCE>(f17, f18, r, ux, uy, uz, usq, uf, k, a, c);
-    d17[x] = st<17, T>(a), d18[x] = st<18, T>(c);
+    d0[x] = T(collide_rest<R, FORCE, false>(g[0], st.drho, st.rho, st.usq, st.uf, k.om_p, R(0)));
+    fused_pair<1, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<3, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<5, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<7, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<9, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<11, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<13, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<15, T, R, FORCE>(g, st, k, d, x);
+    fused_pair<17, T, R, FORCE>(g, st, k, d, x);
   }
 }
 
@@ -457,8 +481,8 @@ long long find_nonfinite(const Lattice &lat) {
 // see ordinary read rows s[i] and write rows d[i] (which alias s[opp(i)]:
 // every store of node x depends on all its loads, so no store can overtake a
 // load of the same slot).
-template <class T, bool LES, bool FORCE, bool BGK, bool BULK>
-void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag) {
+template <class T, class R, bool LES, int FORCE, bool BGK, bool BULK>
+void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *diag) {
   const int nx = lat.nx(), ny = lat.ny(), nz = lat.nz();
   const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
@@ -473,10 +497,10 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag
     wr[i] = even ? bo : bi + o;
   }
 
-  RowBuffers b;
+  RowBuffers<R> b;
   DiagLanes lanes;
   if (diag) {
-    for (int j = 0; j < kChunk; ++j) lanes.mass[j] = lanes.mx[j] = lanes.my[j] = lanes.mz[j] = lanes.u2max[j] = 0.0;
+    for (int j = 0; j < kChunk; ++j) lanes.dmass[j] = lanes.mx[j] = lanes.my[j] = lanes.mz[j] = lanes.u2max[j] = 0.0;
   }
   const T *s[kQ];
   T *d[kQ];
@@ -501,48 +525,46 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag
           d[i] = A + (wr[i] + c0);
         }
 #ifndef LBM_TWO_PASS
-#ifdef LBM_FUSED_FORCE
-        constexpr bool kFused = !LES && !BULK;
-#else
         // Fused only without body force: with the Guo terms the fused loop
-        // ran 8 % slower than the two passes (register pressure; interleaved
-        // A/B on the flume, docs/performance.md), without it 8 % faster.
-        constexpr bool kFused = !LES && !FORCE && !BULK;
-#endif
+        // ran slower than the two passes (register pressure; interleaved
+        // A/B on the flume, docs/performance.md).
+        constexpr bool kFused = !LES && FORCE == kNoForce && !BULK;
         if constexpr (kFused) {
           if (diag)
-            pass_fused<T, FORCE, true>(s, d, n, b, k);
+            pass_fused<T, R, FORCE, true>(s, d, n, b, k);
           else
-            pass_fused<T, FORCE, false>(s, d, n, b, k);
+            pass_fused<T, R, FORCE, false>(s, d, n, b, k);
         } else
 #endif
         {
-          pass_moments<T, LES, FORCE, BGK, BULK>(s, n, b, k);
-          if constexpr (LES) les_rates<BGK>(n, b, k);
-          if constexpr (BULK) bulk_terms<LES>(n, b, k);
-          pass_rest<T, LES, FORCE, BULK>(s, d, n, b, k);
-          pass_all_pairs<T, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+          pass_moments<T, R, LES, FORCE, BULK>(s, n, b, k);
+          if constexpr (LES) les_rates<R, BGK>(n, b, k);
+          if constexpr (BULK) bulk_terms<R, LES>(n, b, k);
+          pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
+          pass_all_pairs<T, R, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
         }
         if (diag) {
-          double *__restrict lm = lanes.mass;
+          double *__restrict lm = lanes.dmass;
           double *__restrict lx = lanes.mx;
           double *__restrict ly = lanes.my;
           double *__restrict lz = lanes.mz;
           double *__restrict lu = lanes.u2max;
-          const double *__restrict rho = b.rho;
-          const double *__restrict ux = b.ux;
-          const double *__restrict uy = b.uy;
-          const double *__restrict uz = b.uz;
+          const R *__restrict dr = b.drho;
+          const R *__restrict ux = b.ux;
+          const R *__restrict uy = b.uy;
+          const R *__restrict uz = b.uz;
           for (int j = 0; j < n; ++j) {
-            const double r = rho[j];
-            lm[j] += r;
-            lx[j] += r * ux[j];
-            ly[j] += r * uy[j];
-            lz[j] += r * uz[j];
-            const double u2 = ux[j] * ux[j] + uy[j] * uy[j] + uz[j] * uz[j];
+            const double r = 1.0 + static_cast<double>(dr[j]);
+            const double vx = ux[j], vy = uy[j], vz = uz[j];
+            lm[j] += static_cast<double>(dr[j]);
+            lx[j] += r * vx;
+            ly[j] += r * vy;
+            lz[j] += r * vz;
+            const double u2 = vx * vx + vy * vy + vz * vz;
             const double m = lu[j];
             lu[j] = u2 > m ? u2 : m;
           }
+          lanes.nodes += n;
         }
         x = e;
       }
@@ -554,14 +576,14 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag
     double m = 0, px = 0, py = 0, pz = 0, u2 = 0;
     bool bad = false;
     for (int j = 0; j < kChunk; ++j) {
-      m += lanes.mass[j];
+      m += lanes.dmass[j];
       px += lanes.mx[j];
       py += lanes.my[j];
       pz += lanes.mz[j];
       if (!(lanes.u2max[j] <= u2)) u2 = lanes.u2max[j];
       if (std::isnan(lanes.u2max[j])) bad = true;
     }
-    diag->mass = m;
+    diag->mass = static_cast<double>(lanes.nodes) + m;
     diag->momentum[0] = px;
     diag->momentum[1] = py;
     diag->momentum[2] = pz;
@@ -573,49 +595,61 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts &k, StepDiagnostics *diag
   }
 }
 
-template <bool LES, bool FORCE, bool BGK, bool BULK>
-void run_kernel_any(Lattice &lat, const KernelConsts &k, StepDiagnostics *diag) {
-  lat.with_data([&](auto *A) { run_kernel<std::remove_pointer_t<decltype(A)>, LES, FORCE, BGK, BULK>(lat, A, k, diag); });
-}
-
-using KernelFn = void (*)(Lattice &, const KernelConsts &, StepDiagnostics *);
-
-KernelConsts make_consts(const CollisionParams &p) {
+template <class R>
+KernelConsts<R> make_consts(const CollisionParams &p) {
   if (!(p.tau > 0.5)) throw std::invalid_argument("lbm::stream_collide: tau must be > 1/2");
   if (p.model == CollisionModel::kTRT && !(p.magic > 0.0))
     throw std::invalid_argument("lbm::stream_collide: TRT magic parameter must be > 0");
   if (p.bulk_tau != 0.0 && !(p.bulk_tau > 0.5))
     throw std::invalid_argument("lbm::stream_collide: bulk_tau must be 0 (off) or > 1/2");
-  KernelConsts k;
-  k.tau0 = p.tau;
-  k.lambda = p.magic;
-  k.om_p = 1.0 / p.tau;
-  k.om_m = (p.model == CollisionModel::kBGK) ? k.om_p : trt_omega_minus(p.tau, p.magic);
-  k.les_c = 18.0 * p.smagorinsky_cs * p.smagorinsky_cs;
-  k.om_b = p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0;
-  for (int d = 0; d < 3; ++d) k.force[d] = p.force[d];
-  for (int i = 0; i < kQ; ++i) k.cF[i] = kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2];
+  KernelConsts<R> k;
+  const double om_p = 1.0 / p.tau;
+  k.tau0 = R(p.tau);
+  k.lambda = R(p.magic);
+  k.om_p = R(om_p);
+  k.om_m = R((p.model == CollisionModel::kBGK) ? om_p : trt_omega_minus(p.tau, p.magic));
+  k.les_c = R(18.0 * p.smagorinsky_cs * p.smagorinsky_cs);
+  k.om_b = R(p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0);
+  for (int d = 0; d < 3; ++d) k.force[d] = R(p.force[d]);
+  for (int i = 0; i < kQ; ++i) k.cF[i] = R(kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2]);
   return k;
 }
 
+// Storage double -> arithmetic double; storage float -> arithmetic float.
+template <bool LES, int FORCE, bool BGK, bool BULK>
+void run_kernel_any(Lattice &lat, const CollisionParams &p, StepDiagnostics *diag) {
+  lat.with_data([&](auto *A) {
+    using T = std::remove_pointer_t<decltype(A)>;
+    using R = T;
+    run_kernel<T, R, LES, FORCE, BGK, BULK>(lat, A, make_consts<R>(p), diag);
+  });
+}
+
+using KernelFn = void (*)(Lattice &, const CollisionParams &, StepDiagnostics *);
+
 void dispatch(Lattice &lattice, const CollisionParams &params, StepDiagnostics *diag, bool les) {
-  const KernelConsts k = make_consts(params);
   const bool force = params.force[0] != 0.0 || params.force[1] != 0.0 || params.force[2] != 0.0;
   const bool bgk = params.model == CollisionModel::kBGK;
   const bool bulk = params.bulk_tau > 0.0;
-  static const KernelFn table[2][2][2][2] = {
-      {{{run_kernel_any<false, false, false, false>, run_kernel_any<false, false, false, true>},
-        {run_kernel_any<false, false, true, false>, run_kernel_any<false, false, true, true>}},
-       {{run_kernel_any<false, true, false, false>, run_kernel_any<false, true, false, true>},
-        {run_kernel_any<false, true, true, false>, run_kernel_any<false, true, true, true>}}},
-      {{{run_kernel_any<true, false, false, false>, run_kernel_any<true, false, false, true>},
-        {run_kernel_any<true, false, true, false>, run_kernel_any<true, false, true, true>}},
-       {{run_kernel_any<true, true, false, false>, run_kernel_any<true, true, false, true>},
-        {run_kernel_any<true, true, true, false>, run_kernel_any<true, true, true, true>}}},
+  // The variant with exactly the terms the scene has, picked once per sweep.
+  static const KernelFn table[2][3][2][2] = {
+      {{{run_kernel_any<false, 0, false, false>, run_kernel_any<false, 0, false, true>},
+        {run_kernel_any<false, 0, true, false>, run_kernel_any<false, 0, true, true>}},
+       {{run_kernel_any<false, 1, false, false>, run_kernel_any<false, 1, false, true>},
+        {run_kernel_any<false, 1, true, false>, run_kernel_any<false, 1, true, true>}},
+       {{run_kernel_any<false, 2, false, false>, run_kernel_any<false, 2, false, true>},
+        {run_kernel_any<false, 2, true, false>, run_kernel_any<false, 2, true, true>}}},
+      {{{run_kernel_any<true, 0, false, false>, run_kernel_any<true, 0, false, true>},
+        {run_kernel_any<true, 0, true, false>, run_kernel_any<true, 0, true, true>}},
+       {{run_kernel_any<true, 1, false, false>, run_kernel_any<true, 1, false, true>},
+        {run_kernel_any<true, 1, true, false>, run_kernel_any<true, 1, true, true>}},
+       {{run_kernel_any<true, 2, false, false>, run_kernel_any<true, 2, false, true>},
+        {run_kernel_any<true, 2, true, false>, run_kernel_any<true, 2, true, true>}}},
   };
   // BGK only changes the LES path (omega- per node); with LES off BGK is TRT
   // with omega- = omega+, same instantiation.
-  table[les ? 1 : 0][force ? 1 : 0][(les && bgk) ? 1 : 0][bulk ? 1 : 0](lattice, k, diag);
+  const int fi = !force ? kNoForce : (params.force[1] == 0.0 && params.force[2] == 0.0 ? kForceX : kForceGeneral);
+  table[les ? 1 : 0][fi][(les && bgk) ? 1 : 0][bulk ? 1 : 0](lattice, params, diag);
 }
 
 }  // namespace

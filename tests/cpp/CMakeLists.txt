@@ -8,6 +8,13 @@ foreach(src ${LBM_TEST_SOURCES})
   target_link_libraries(${name} PRIVATE lbm_core GTest::gtest GTest::gtest_main lbm_warnings)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+# The physics tests again with single-precision population storage
+# (test_lbm_common.h: test_precision(), prec_tol()).
+foreach(name test_lbm_flow test_coupling_bouzidi test_coupling_contact test_coupling_mass test_coupling_stokes
+        test_coupling_stability)
+  gtest_discover_tests(${name} TEST_PREFIX "single." DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "LBM_TEST_PRECISION=single")
+endforeach()
 
 # ---- MPI tests (halo exchange, block decomposition, VTK output) ------------
 # Owner: parallel/HPC engineer. Each mpi_test_*.cpp listed here has its own

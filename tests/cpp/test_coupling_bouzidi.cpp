@@ -65,8 +65,8 @@ TEST(CouplingBouzidi, CouetteExactAtQuarterHalfThreeQuarter) {
       const CouetteResult r = couette(q, 1.0 - q * 0.6, tau, lbm::CollisionModel::kTRT);
       std::printf("[ RESULT ] Couette TRT q_lo=%.2f q_hi=%.2f tau=%.1f: max |u-u_exact|/U = %.1e, wall force error %.1e\n", q,
                   1.0 - q * 0.6, tau, r.max_err, r.force_err);
-      EXPECT_LT(r.max_err, 1e-6) << "q=" << q << " tau=" << tau;
-      EXPECT_LT(r.force_err, 1e-5) << "q=" << q << " tau=" << tau;
+      EXPECT_LT(r.max_err, lbm_test::bound(1e-6, 1.5e-5)) << "q=" << q << " tau=" << tau;
+      EXPECT_LT(r.force_err, lbm_test::bound(1e-5, 5e-5)) << "q=" << q << " tau=" << tau;
     }
   }
 }

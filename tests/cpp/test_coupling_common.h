@@ -12,6 +12,7 @@
 #include "lbm_coupling_hook.h"
 #include "lbm_lattice.h"
 #include "lbm_units.h"
+#include "test_lbm_common.h"
 
 namespace cpltest {
 
@@ -32,7 +33,7 @@ struct Sim {
   lbm::StepDiagnostics diag;
 
   Sim(int nx, int ny, int nz, double tau, lbm::CollisionModel model = lbm::CollisionModel::kTRT)
-      : n{nx, ny, nz}, lat(nx, ny, nz, zero3()) {
+      : n{nx, ny, nz}, lat(nx, ny, nz, zero3(), 1.0, lbm_test::test_precision()) {
     cp.model = model;
     cp.tau = tau;
   }

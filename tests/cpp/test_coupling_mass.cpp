@@ -45,7 +45,7 @@ TEST(CouplingMass, BouzidiLeaksMassConservingLinksDoNot) {
   std::printf("[ RESULT ] static pack, 1500 steps: relative fluid mass change Bouzidi %.3e, mass_conserving %.3e\n", leak,
               fixed);
   EXPECT_GT(std::fabs(leak), 2e-4);  // the leak this option exists for
-  EXPECT_LT(std::fabs(fixed), 1e-12);
+  EXPECT_LT(std::fabs(fixed), lbm_test::bound(1e-12, 5e-8));
 }
 
 TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {

@@ -205,7 +205,7 @@ TEST(CouplingMultisphere, DumbbellRotatedBy90DegreesGetsRotatedForce) {
   expect.t[2] = a.t[2];
   const double d = rel_diff(expect, r);
   std::printf("[ RESULT ] dumbbell rotated 90 deg: rel. diff of rotated force/torque %.1e\n", d);
-  EXPECT_LT(d, 1e-8);
+  EXPECT_LT(d, lbm_test::bound(1e-8, 1e-6));
   // The dumbbell is not symmetric about the flow: there is a lift component.
   EXPECT_GT(std::fabs(a.f[1]), 1e-3 * std::fabs(a.f[0]));
 }

@@ -71,7 +71,7 @@ TEST(LbmPoiseuille, TrtMagicNearExactAllOrientations) {
     const double e = poiseuille_error(CollisionModel::kTRT, 0.8, 3.0 / 16.0, 20, o[0], o[1]);
     std::printf("[ poiseuille ] TRT 3/16 H=20 walls dim %d flow dim %d: L2 rel = %.3e\n", o[0], o[1], e);
     EXPECT_LT(e, 1e-3);
-    EXPECT_LT(e, 1e-9);  // exact up to round-off / convergence tolerance
+    EXPECT_LT(e, bound(1e-9, 3e-4));  // exact up to round-off / convergence tolerance
   }
 }
 

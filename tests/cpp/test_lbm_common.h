@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "lbm_boundary.h"
@@ -13,6 +15,26 @@ namespace lbm_test {
 
 using namespace lbm;
 
+// Storage precision the physics tests run with: ctest registers every such
+// test twice, the second time with LBM_TEST_PRECISION=single
+// (tests/cpp/CMakeLists.txt).
+inline Precision test_precision() {
+  const char *p = std::getenv("LBM_TEST_PRECISION");
+  return p && std::strcmp(p, "single") == 0 ? Precision::kSingle : Precision::kDouble;
+}
+inline bool testing_single() { return test_precision() == Precision::kSingle; }
+// Tolerance of a relative error whose double-precision bound is `t`: in
+// single precision the error may be twice the double one or 1e-6, whichever
+// is larger (the acceptance rule of docs/lbm_core.md, "Precision").
+inline double prec_tol(double t) { return testing_single() ? std::fmax(2.0 * t, 1e-6) : t; }
+// A bound that single precision does not meet by that rule: the measured
+// single-precision value with a margin of ~3 (listed, with the double value,
+// in docs/lbm_core.md, "Precision"; float arithmetic resolves ~6e-8 of the
+// populations, which steady weakly driven flows accumulate).
+inline double bound(double double_bound, double single_bound) {
+  return testing_single() ? single_bound : double_bound;
+}
+
 struct Sim {
   Lattice lat;
   BoxBoundaries faces;
@@ -21,7 +43,7 @@ struct Sim {
   CollisionParams params;
 
   Sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p,
-      Precision prec = Precision::kDouble)
+      Precision prec = test_precision())
       : lat(nx, ny, nz, zero3(), 1.0, prec), faces(f), params(p) {
     for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == FaceType::kPeriodic;
     mark_wall_ghosts(lat, faces, global);

@@ -189,8 +189,8 @@ TEST(LbmMass, PeriodicBoxConservesMass) {
   const double m1 = s.mass();
   std::printf("[ mass ] periodic 16^3 tau=%.2f, 1e4 steps: relative drift %.3e (kernel diag mass %.15e)\n", tau,
               std::fabs(m1 - m0) / m0, d.mass);
-  EXPECT_LT(std::fabs(m1 - m0) / m0, 1e-12);
-  EXPECT_LT(std::fabs(d.mass - m0) / m0, 1e-12);
+  EXPECT_LT(std::fabs(m1 - m0) / m0, bound(1e-12, 2e-7));
+  EXPECT_LT(std::fabs(d.mass - m0) / m0, bound(1e-12, 2e-7));
   EXPECT_EQ(d.nonfinite_cell, -1);
   }
 }
@@ -225,8 +225,26 @@ TEST(LbmMass, WalledBoxesConserveMass) {
     for (int t = 0; t < 10000; ++t) s.step();
     const double m1 = s.mass();
     std::printf("[ mass ] %s 16^3, 1e4 steps: relative drift %.3e\n", cs.name, std::fabs(m1 - m0) / m0);
-    EXPECT_LT(std::fabs(m1 - m0) / m0, 1e-12) << cs.name;
+    EXPECT_LT(std::fabs(m1 - m0) / m0, bound(1e-12, 2e-7)) << cs.name;
   }
+}
+
+TEST(LbmMass, ClosedBoxOver1e5Steps) {
+  // The acceptance bound of the storage precisions: a closed no-slip box with
+  // a decaying random flow, 1e5 steps: round-off in double, < 1e-7 relative
+  // drift in single (docs/lbm_core.md, "Precision").
+  BoxBoundaries f;
+  for (int k = 0; k < 6; ++k) f.face[k].type = FaceType::kNoSlip;
+  CollisionParams p;
+  p.tau = 0.6;
+  Sim s(16, 16, 16, f, p);
+  randomise(s, 3, 0.02);
+  const double m0 = s.mass();
+  for (int t = 0; t < 100000; ++t) s.step();
+  const double drift = std::fabs(s.mass() - m0) / m0;
+  std::printf("[ mass ] closed no-slip 16^3, 1e5 steps, %s: relative drift %.3e\n",
+              testing_single() ? "single" : "double", drift);
+  EXPECT_LT(drift, testing_single() ? 1e-7 : 1e-12);
 }
 
 TEST(LbmDiagnostics, ReportsFirstNonFiniteCell) {
@@ -324,11 +342,11 @@ TEST(LbmBulkViscosity, ShearDecayUnchangedAndMassMomentumConserved) {
   s.step(&d0);
   s.steps(998);
   s.step(&d1);
-  EXPECT_NEAR(d1.mass, d0.mass, 1e-11 * d0.mass);
+  EXPECT_NEAR(d1.mass, d0.mass, bound(1e-11, 2e-8) * d0.mass);
   // the force adds 1e-6 per node and step: momentum after 999 more steps
   const double cells = 12.0 * 12 * 12;
-  EXPECT_NEAR(d1.momentum[0] - d0.momentum[0], 999 * 1e-6 * cells, 1e-9);
-  EXPECT_NEAR(d1.momentum[1], d0.momentum[1], 1e-11);
-  EXPECT_NEAR(d1.momentum[2], d0.momentum[2], 1e-11);
+  EXPECT_NEAR(d1.momentum[0] - d0.momentum[0], 999 * 1e-6 * cells, bound(1e-9, 5e-5));
+  EXPECT_NEAR(d1.momentum[1], d0.momentum[1], bound(1e-11, 3e-5));
+  EXPECT_NEAR(d1.momentum[2], d0.momentum[2], bound(1e-11, 3e-5));
   EXPECT_EQ(d1.nonfinite_cell, -1);
 }

@@ -82,17 +82,21 @@ void random_state(Lattice &L, unsigned seed) {
 
 TEST(LbmKernel, MatchesReferenceImplementation) {
   // Both phases of the in-place sweep, both storage precisions: the sweep's
-  // post values equal the per-node reference computed from the values it
-  // read (single: up to the rounding of the stored f - w_i).
+  // post values equal the per-node reference (double, unshifted f) computed
+  // from the values it read (single: up to float arithmetic round-off).
   const int off[3] = {0, 0, 0};
   struct Case {
     CollisionModel m;
     double cs;
     double F;
+    bool x_only = false;  // force along x only (its own kernel variant)
+    double bulk_tau = 0.0;
   };
-  const Case cases[] = {{CollisionModel::kTRT, 0, 0},   {CollisionModel::kTRT, 0, 1e-4},
-                        {CollisionModel::kTRT, 0.2, 0}, {CollisionModel::kTRT, 0.2, 1e-4},
-                        {CollisionModel::kBGK, 0, 1e-4}, {CollisionModel::kBGK, 0.3, 1e-4}};
+  const Case cases[] = {{CollisionModel::kTRT, 0, 0},          {CollisionModel::kTRT, 0, 1e-4},
+                        {CollisionModel::kTRT, 0, 1e-4, true},  {CollisionModel::kTRT, 0.2, 0},
+                        {CollisionModel::kTRT, 0.2, 1e-4},      {CollisionModel::kTRT, 0.2, 1e-4, true},
+                        {CollisionModel::kBGK, 0, 1e-4},        {CollisionModel::kBGK, 0.3, 1e-4},
+                        {CollisionModel::kBGK, 0.3, 1e-4, true}};
   for (Precision prec : {Precision::kDouble, Precision::kSingle}) {
     for (const Case &cs : cases) {
       Lattice L(300, 3, 2, off, 1.0, prec);  // rows longer than one kernel chunk (128)
@@ -103,8 +107,8 @@ TEST(LbmKernel, MatchesReferenceImplementation) {
       p.magic = 0.25;
       p.smagorinsky_cs = cs.cs;
       p.force[0] = cs.F;
-      p.force[1] = -0.5 * cs.F;
-      p.force[2] = 0.25 * cs.F;
+      p.force[1] = cs.x_only ? 0.0 : -0.5 * cs.F;
+      p.force[2] = cs.x_only ? 0.0 : 0.25 * cs.F;
       for (int phase = 0; phase < 2; ++phase) {
         ASSERT_EQ(L.phase(), phase);
         std::vector<double> ref;
@@ -129,14 +133,16 @@ TEST(LbmKernel, MatchesReferenceImplementation) {
               for (int i = 0; i < kQ; ++i) {
                 const double r = ref[kQ * c + i];
                 const double e = std::fabs(L.post(i, c) - r);
-                const double tol = (prec == Precision::kSingle ? 6.0e-8 * std::fabs(r - kWeight[i]) : 0.0) + 1e-14;
+                // single: float arithmetic on values |g| <~ 0.05 (eps 6e-8), ~20 operations
+                const double tol = prec == Precision::kSingle ? 5e-8 : 1e-14;
                 emax = std::fmax(emax, e);
                 excess = std::fmax(excess, e - tol);
               }
             }
-        EXPECT_LE(excess, 0.0) << "model " << int(cs.m) << " Cs " << cs.cs << " F " << cs.F << " phase " << phase
+        EXPECT_LE(excess, 0.0) << "model " << int(cs.m) << " Cs " << cs.cs << " F " << cs.F << " x only " << cs.x_only
+                               << " phase " << phase
                                << " single " << (prec == Precision::kSingle) << " max error " << emax;
-        EXPECT_NEAR(d.mass, static_cast<double>(mass), 1e-10);
+        EXPECT_NEAR(d.mass, static_cast<double>(mass), prec == Precision::kSingle ? 1e-6 : 1e-10);
         EXPECT_EQ(d.nonfinite_cell, -1);
       }
     }
