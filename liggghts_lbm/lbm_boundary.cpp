@@ -2,10 +2,11 @@
 // See lbm_boundary.h and docs/lbm_core.md ("Boundaries").
 //
 // Every boundary link is handled per link: a fluid node x in the layer next to
-// a wall face pulls f_i(x) = src[i][x - c_i]; if x - c_i lies beyond one or more
-// global wall faces (the set D of crossed faces: one face for ordinary links,
-// two for links through an edge, three through a corner) the link is a boundary
-// link and its value is written into that ghost slot:
+// a wall face reads f_i(x) from its pull slot (lbm_lattice.h); if x - c_i lies
+// beyond one or more global wall faces (the set D of crossed faces: one face
+// for ordinary links, two for links through an edge, three through a corner)
+// the link is a boundary link and its value is written into that pull slot.
+// One rule per wall type (wall_velocity(), ladd_term(), the specular copy):
 //   * every face in D free-slip  -> specular reflection in all crossed
 //     dimensions: f_i(x) = f*_j(x_s), c_j = c_i with the crossed components
 //     negated, x_s = x - c_i with the crossed components reset to x (the
@@ -19,9 +20,11 @@
 //     moving-wall terms over the node's links zero, so mass is conserved
 //     exactly also where a moving lid meets another moving / Navier wall.
 // Each link is written once, by the lowest-index face of D. All writes go to
-// ghost slots beyond a wall, all reads are from owned cells or from ghost cells
-// not beyond a wall (filled by the halo / periodic copy), so the result does not
-// depend on the order of the faces.
+// pull slots of boundary links (no fluid node streams into them), all reads
+// are post values of fluid cells (owned, or ghosts filled by the halo /
+// periodic copy), so the result does not depend on the order of the faces.
+// The interior of each face (links crossing that face only) runs row-wise on
+// the typed array (face_interior), bit for bit the per-link values.
 #include "lbm_boundary.h"
 
 #include <algorithm>
@@ -47,20 +50,96 @@ int mirror_direction(int i, int dim_mask) {
   return -1;  // unreachable for D3Q19
 }
 
-// rho and u (post-collision moments, see Lattice::moments) of cell c.
-inline void cell_moments(const Lattice &lat, std::size_t c, const double *force, double &rho, double u[3]) {
-  lat.moments(c, force, rho, u);
+// Post-collision rho and u of cell c (as Lattice::moments, same arithmetic in
+// the same order) from the typed population array, for an owned cell.
+template <class T>
+inline void owned_moments(const T *A, const std::ptrdiff_t post[kQ], std::ptrdiff_t c, const double *force,
+                          double &rho, double u[3]) {
+  double f[kQ];
+  for (int i = 0; i < kQ; ++i) f[i] = static_cast<double>(A[post[i] + c]) + kWeight[i];
+  double r = 0.0, jx = 0.0, jy = 0.0, jz = 0.0;
+  for (int i = 0; i < kQ; ++i) {
+    r += f[i];
+    jx += kCx[i] * f[i];
+    jy += kCy[i] * f[i];
+    jz += kCz[i] * f[i];
+  }
+  if (force) {
+    jx -= 0.5 * force[0];
+    jy -= 0.5 * force[1];
+    jz -= 0.5 * force[2];
+  }
+  rho = r;
+  const double inv = 1.0 / r;
+  u[0] = jx * inv;
+  u[1] = jy * inv;
+  u[2] = jz * inv;
 }
 
-// Fast path for the interior of a no-slip or free-slip face f (layer =
-// the owned layer next to it): every link of such a node crosses face f only,
-// so the value is plain bounce-back, f_i(x) = f*_opp(i)(x), or the specular
-// reflection f_i(x) = f*_j(x_s) (x_s = x - c_i with the normal component
-// reset; bounce-back if x_s is neither fluid nor a ghost), exactly as in the
-// general code. Rows are swept in memory order (x fastest), one direction at
-// a time, so the loads and stores are unit-stride.
-void fast_face_interior(Lattice &lat, int f, int layer, const int *dirs, int ndirs, const int in_lo[3],
-                        const int in_hi[3], bool free_slip, const int (*mirror)[8]) {
+// ---- one rule per wall type ------------------------------------------------
+// Wall velocity u_w of face h seen by the fluid node at x (cell c), for the
+// Ladd moving-wall term: kNoSlip 0, kMoving the given velocity, kNavierSlip
+// the slip velocity of the quadratic through the first two fluid nodes along
+// the normal (navier_slip_velocity()). u1: velocity at x.
+struct NodeVelocity {
+  double rho, u[3];
+};
+
+// node2(u2) gives the velocity of the second fluid node along the normal of
+// face h and returns false when there is none (then the linear fit).
+template <class Node2>
+void wall_velocity(const FaceBoundary &fb, int h, const NodeVelocity &node1, Node2 &&node2, double uw[3]) {
+  switch (fb.type) {
+    case FaceType::kMoving:
+      for (int e = 0; e < 3; ++e) uw[e] = fb.wall_velocity[e];
+      return;
+    case FaceType::kNavierSlip: {
+      const int dg = h / 2;
+      double u2[3] = {0, 0, 0};
+      const bool quad = node2(u2);
+      for (int e = 0; e < 3; ++e)
+        uw[e] = e == dg ? 0.0
+                        : (quad ? navier_slip_velocity(node1.u[e], u2[e], fb.slip_length, fb.bounce_back_magic)
+                                : navier_slip_velocity_linear(node1.u[e], fb.slip_length));
+      return;
+    }
+    default:
+      uw[0] = uw[1] = uw[2] = 0.0;
+      return;
+  }
+}
+
+// Second node of the Navier fit for the node at x next to face h: cell c2 =
+// x + n (n the inward normal). It may be owned (kFluid) or, on a block one
+// node thick along the normal, the halo copy of the neighbour rank's node
+// (kGhost): the fit must not depend on the decomposition. A ghost's post
+// values need the full halo (HaloMode::kAll, which FluidSolver picks for such
+// blocks; Lattice::moments reads the ghost-post store in phase 0). Ghost node
+// 2 is never a boundary slot (it lies beyond an internal face only).
+inline std::size_t navier_second_cell(const Lattice &lat, int h, const int x[3]) {
+  int x2[3] = {x[0], x[1], x[2]};
+  x2[h / 2] += (h % 2) ? -1 : 1;
+  return lat.cell(x2[0], x2[1], x2[2]);
+}
+
+inline bool has_wall_velocity(FaceType t) { return t == FaceType::kMoving || t == FaceType::kNavierSlip; }
+
+// Ladd (1994) moving-wall term of link i: 2 w_i rho (c_i . u_w) / cs^2.
+inline double ladd_term(int i, double rho, const double uw[3]) {
+  const double cuw = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
+  return 2.0 * kWeight[i] * rho * cuw / kCs2;
+}
+
+// Interior of a wall face (nodes whose links cross face f only), row-wise on
+// the typed array: bounce-back (kNoSlip), specular reflection (kFreeSlip:
+// f_i(x) = f*_j(x_s), x_s = x - c_i with the normal component reset; bounce-
+// back if x_s is neither fluid nor a ghost), bounce-back plus the Ladd term
+// (kMoving, kNavierSlip). The same values, bit for bit, as the per-link code
+// of apply_face_boundaries(), which then skips these nodes. Equal weights of
+// i, opp(i) and j: stored (shifted) values are copied as they are.
+template <class T>
+void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer, const int *dirs, int ndirs,
+                   const int in_lo[3], const int in_hi[3], const int (*mirror)[8], const double *force) {
   const int d = f / 2;
   const std::uint8_t *type = lat.node_type();
   int lo[3], hi[3];
@@ -71,40 +150,65 @@ void fast_face_interior(Lattice &lat, int f, int layer, const int *dirs, int ndi
   if (lo[0] > hi[0] || lo[1] > hi[1] || lo[2] > hi[2]) return;
   const std::ptrdiff_t stride[3] = {1, static_cast<std::ptrdiff_t>(lat.stride_y()),
                                     static_cast<std::ptrdiff_t>(lat.stride_z())};
+  const std::ptrdiff_t ref = static_cast<std::ptrdiff_t>(lat.cell(0, 0, 0));  // offsets relative to an owned cell
+  std::ptrdiff_t pull[kQ], bb[kQ], spec[kQ], ds[kQ], post[kQ];
+  for (int i = 0; i < kQ; ++i) post[i] = static_cast<std::ptrdiff_t>(lat.post_index(i, ref)) - ref;
+  for (int k = 0; k < ndirs; ++k) {
+    const int i = dirs[k];
+    pull[k] = static_cast<std::ptrdiff_t>(lat.pull_index(i, ref)) - ref;
+    bb[k] = post[kOpposite[i]];
+    ds[k] = -lat.neighbour_offset(i) + cvec(i, d) * stride[d];
+    spec[k] = post[mirror[i][1 << d]] + ds[k];
+  }
   const int w = hi[0] - lo[0] + 1;
-  const std::size_t ref = lat.cell(0, 0, 0);  // index arithmetic relative to an owned cell
-  lat.with_data([&](auto *A) {
-    for (int k = 0; k < ndirs; ++k) {
-      const int i = dirs[k];
-      const int j = mirror[i][1 << d];
-      // slot offsets relative to the cell index: pull slot of i, post slot of
-      // opp(i) (bounce-back) and post slot of j at x_s = x - c_i with the
-      // normal component reset (specular reflection); equal weights, so the
-      // shifted values are copied as they are
-      const std::ptrdiff_t pull = static_cast<std::ptrdiff_t>(lat.pull_index(i, ref)) - static_cast<std::ptrdiff_t>(ref);
-      const std::ptrdiff_t bb =
-          static_cast<std::ptrdiff_t>(lat.post_index(kOpposite[i], ref)) - static_cast<std::ptrdiff_t>(ref);
-      const std::ptrdiff_t ds = -lat.neighbour_offset(i) + cvec(i, d) * stride[d];
-      const std::ptrdiff_t sp = static_cast<std::ptrdiff_t>(lat.post_index(j, ref)) - static_cast<std::ptrdiff_t>(ref) + ds;
-      for (int z = lo[2]; z <= hi[2]; ++z)
-        for (int y = lo[1]; y <= hi[1]; ++y) {
-          const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z));
-          if (!free_slip) {
-            for (int x = 0; x < w; ++x) {
-              const std::ptrdiff_t c = c0 + x;
-              if (type[c] == kFluid) A[pull + c] = A[bb + c];
-            }
-          } else {
-            for (int x = 0; x < w; ++x) {
-              const std::ptrdiff_t c = c0 + x;
-              if (type[c] != kFluid) continue;
-              const std::uint8_t ts = type[c + ds];
-              A[pull + c] = (ts == kFluid || ts == kGhost) ? A[sp + c] : A[bb + c];
-            }
-          }
+  const FaceType ft = fb.type;
+  for (int z = lo[2]; z <= hi[2]; ++z)
+    for (int y = lo[1]; y <= hi[1]; ++y) {
+      const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z));
+      // restrict: the rows of different directions never overlap, and
+      // without it every store could alias the node types (char aliasing)
+      const std::uint8_t *__restrict t = type + c0;
+      if (ft == FaceType::kNoSlip) {
+        for (int k = 0; k < ndirs; ++k) {
+          T *__restrict to = A + (pull[k] + c0);
+          const T *__restrict from = A + (bb[k] + c0);
+          for (int x = 0; x < w; ++x)
+            if (t[x] == kFluid) to[x] = from[x];
         }
+      } else if (ft == FaceType::kFreeSlip) {
+        for (int k = 0; k < ndirs; ++k) {
+          T *__restrict to = A + (pull[k] + c0);
+          const T *__restrict from_bb = A + (bb[k] + c0);
+          const T *__restrict from_sp = A + (spec[k] + c0);
+          const std::uint8_t *__restrict ts = type + (c0 + ds[k]);
+          for (int x = 0; x < w; ++x)
+            if (t[x] == kFluid) to[x] = (ts[x] == kFluid || ts[x] == kGhost) ? from_sp[x] : from_bb[x];
+        }
+      } else {
+        const std::ptrdiff_t to2 = (f % 2 ? -1 : 1) * stride[d];  // node 2 along the inward normal
+        for (int x = 0; x < w; ++x) {
+          const std::ptrdiff_t c = c0 + x;
+          if (type[c] != kFluid) continue;
+          NodeVelocity n1;
+          owned_moments(A, post, c, force, n1.rho, n1.u);
+          double uw[3];
+          wall_velocity(fb, f, n1,
+                        [&](double u2[3]) {
+                          const std::ptrdiff_t c2 = c + to2;
+                          const std::uint8_t t2 = type[c2];
+                          double r2;
+                          if (t2 == kFluid)
+                            owned_moments(A, post, c2, force, r2, u2);
+                          else if (t2 == kGhost)
+                            lat.moments(static_cast<std::size_t>(c2), force, r2, u2);
+                          return t2 == kFluid || t2 == kGhost;
+                        },
+                        uw);
+          for (int k = 0; k < ndirs; ++k)
+            A[pull[k] + c] = static_cast<T>(static_cast<double>(A[bb[k] + c]) + (0.0 + ladd_term(dirs[k], n1.rho, uw)));
+        }
+      }
     }
-  });
 }
 
 }  // namespace
@@ -150,9 +254,7 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
     const int inward = hi ? -1 : 1;  // c_i[d] of the links entering the fluid through face f
     // tangential axes, the inner loop along the lower one (x when it is
     // tangential): consecutive nodes are then adjacent in memory in all 19
-    // arrays; the y faces with t1 = z made every node a new cache line per
-    // array (the Navier-slip faces of the flume, 240 x 300 nodes, cost more
-    // than the kernel). Nodes are independent, so the order changes no value.
+    // arrays. Nodes are independent, so the order changes no value.
     const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
     int dirs[kQ], ndirs = 0;
     for (int i = 1; i < kQ; ++i)
@@ -160,17 +262,16 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
 
     // Interior of the face: nodes whose links cross no wall face but f (the
     // tangential neighbours stay inside the block or beyond periodic / halo
-    // faces). For no-slip and free-slip faces these are done first by a
-    // row-wise fast path (fast_face_interior: same values, bit for bit, as
-    // the general per-link code below, which then skips them).
+    // faces): row-wise on the typed array (face_interior); the per-link code
+    // below does the rest (edges and corners, where links cross several faces).
     int in_lo[3], in_hi[3];
     for (int e = 0; e < 3; ++e) {
       in_lo[e] = wall[2 * e] ? 1 : 0;
       in_hi[e] = wall[2 * e + 1] ? n[e] - 2 : n[e] - 1;
     }
-    const FaceType ft = faces.face[f].type;
-    const bool fast = ft == FaceType::kNoSlip || ft == FaceType::kFreeSlip;
-    if (fast) fast_face_interior(lattice, f, layer, dirs, ndirs, in_lo, in_hi, ft == FaceType::kFreeSlip, mirror);
+    lattice.with_data([&](auto *A) {
+      face_interior(lattice, A, faces.face[f], f, layer, dirs, ndirs, in_lo, in_hi, mirror, body_force);
+    });
 
     int x[3];
     x[d] = layer;
@@ -179,11 +280,11 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
       const bool b_in = b >= in_lo[t2] && b <= in_hi[t2];
       for (int a = 0; a < n[t1]; ++a) {
         x[t1] = a;
-        if (fast && b_in && a >= in_lo[t1] && a <= in_hi[t1]) continue;  // done by the fast path
+        if (b_in && a >= in_lo[t1] && a <= in_hi[t1]) continue;  // done by face_interior
         const std::size_t c = lattice.cell(x[0], x[1], x[2]);
         if (lattice.node_type(c) != kFluid) continue;
-        bool have_rho = false;
-        double rho = 1.0, u1[3] = {0, 0, 0};
+        bool have_node = false;
+        NodeVelocity node1{1.0, {0, 0, 0}};
         bool have_uw[6] = {false, false, false, false, false, false};
         double uw_face[6][3];
         for (int k = 0; k < ndirs; ++k) {
@@ -204,75 +305,43 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
           bool bounce = false;  // some bounce-type face crossed
           for (int h = 0; h < 6; ++h)
             if ((face_mask & (1 << h)) && is_bounce_type(faces.face[h].type)) bounce = true;
-          double value;
           if (!bounce) {
-            // Specular reflection (all crossed faces free-slip).
+            // Specular reflection (all crossed faces free-slip). The post slot
+            // of j at a ghost x_s in phase 0 lies in the wall ghost row behind
+            // x, which the halo keeps (lbm_halo.h).
             const int j = mirror[i][dim_mask];
             int xs[3];
             for (int e = 0; e < 3; ++e) xs[e] = (dim_mask & (1 << e)) ? x[e] : xu[e];
             const std::size_t cs = lattice.cell(xs[0], xs[1], xs[2]);
             const std::uint8_t ts = lattice.node_type(cs);
-            // post slot of j at x_s: for a ghost x_s in phase 0 it lies in the
-            // wall ghost row behind x, which the halo keeps (lbm_halo.h)
-            if (ts == kFluid || ts == kGhost)
-              lattice.copy_raw(lattice.pull_index(i, c), lattice.post_index(j, cs));
-            else
-              lattice.copy_raw(lattice.pull_index(i, c), lattice.post_index(kOpposite[i], c));
+            lattice.copy_raw(lattice.pull_index(i, c),
+                             (ts == kFluid || ts == kGhost) ? lattice.post_index(j, cs)
+                                                            : lattice.post_index(kOpposite[i], c));
             continue;
-          } else {
-            // Bounce-back plus the Ladd term of every moving / Navier face the
-            // link crosses (one face for ordinary links; at an edge the sum
-            // keeps sum_i 2 w_i rho c_i.u_w = 0 per face, i.e. mass exact).
-            value = 0.0;  // moving-wall terms; added to the stored (shifted) bounce-back value
-            for (int h = 0; h < 6; ++h) {
-              if (!(face_mask & (1 << h))) continue;
-              const FaceBoundary &fb = faces.face[h];
-              if (fb.type != FaceType::kMoving && fb.type != FaceType::kNavierSlip) continue;
-              if (!have_rho) {
-                cell_moments(lattice, c, body_force, rho, u1);
-                have_rho = true;
-              }
-              if (!have_uw[h]) {
-                have_uw[h] = true;
-                double *uw = uw_face[h];
-                if (fb.type == FaceType::kMoving) {
-                  for (int e = 0; e < 3; ++e) uw[e] = fb.wall_velocity[e];
-                } else {
-                  // Navier slip: tangential wall velocity from the quadratic
-                  // through the first two fluid nodes along the normal
-                  // (see navier_slip_velocity()).
-                  const int dg = h / 2;
-                  const int step = (h % 2) ? -1 : 1;
-                  const double bl = fb.slip_length;
-                  // Node 2 may be owned (kFluid) or, on a block one node
-                  // thick along the normal, the halo copy of the neighbour
-                  // rank's node (kGhost): the fit must not depend on the
-                  // decomposition. A ghost is read after the halo exchange
-                  // (step order, lbm_lattice.h); its moments need all 19
-                  // populations there, i.e. HaloMode::kAll (FluidSolver picks
-                  // it for such blocks). Ghost node 2 is never a boundary slot
-                  // (it lies beyond an internal face only), so no face writes
-                  // it before this read.
-                  int x2[3] = {x[0], x[1], x[2]};
-                  x2[dg] += step;
-                  double u2[3] = {0, 0, 0}, r2 = 0;
-                  const std::size_t c2 = lattice.cell(x2[0], x2[1], x2[2]);
-                  const std::uint8_t t2 = lattice.node_type(c2);
-                  const bool quad = t2 == kFluid || t2 == kGhost;
-                  if (quad) cell_moments(lattice, c2, body_force, r2, u2);
-                  for (int e = 0; e < 3; ++e) {
-                    if (e == dg)
-                      uw[e] = 0.0;
-                    else
-                      uw[e] = quad ? navier_slip_velocity(u1[e], u2[e], bl, fb.bounce_back_magic)
-                                   : navier_slip_velocity_linear(u1[e], bl);
-                  }
-                }
-              }
-              const double *uw = uw_face[h];
-              const double cuw = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
-              value += 2.0 * kWeight[i] * rho * cuw / kCs2;
+          }
+          // Bounce-back plus the Ladd term of every moving / Navier face the
+          // link crosses (one face for ordinary links; at an edge the sum
+          // keeps sum_i 2 w_i rho c_i.u_w = 0 per face, i.e. mass exact).
+          double value = 0.0;
+          for (int h = 0; h < 6; ++h) {
+            if (!(face_mask & (1 << h)) || !has_wall_velocity(faces.face[h].type)) continue;
+            if (!have_node) {
+              lattice.moments(c, body_force, node1.rho, node1.u);
+              have_node = true;
             }
+            if (!have_uw[h]) {
+              have_uw[h] = true;
+              wall_velocity(faces.face[h], h, node1,
+                            [&](double u2[3]) {
+                              const std::size_t c2 = navier_second_cell(lattice, h, x);
+                              const std::uint8_t t2 = lattice.node_type(c2);
+                              double r2;
+                              if (t2 == kFluid || t2 == kGhost) lattice.moments(c2, body_force, r2, u2);
+                              return t2 == kFluid || t2 == kGhost;
+                            },
+                            uw_face[h]);
+            }
+            value += ladd_term(i, node1.rho, uw_face[h]);
           }
           // equal weights of i and opp(i): the shift cancels
           lattice.set_raw(lattice.pull_index(i, c), lattice.raw(lattice.post_index(kOpposite[i], c)) + value);

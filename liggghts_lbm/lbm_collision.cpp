@@ -33,6 +33,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <type_traits>
 #include <utility>
@@ -512,8 +513,11 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
       int x = 0;
       while (x < nx) {
         if (t[x] != kFluid) {
-          ++x;
-          continue;
+          // skip non-fluid cells (behind walls, inside particles) with a
+          // vectorised byte search instead of one test per node
+          const void *next = std::memchr(t + x, kFluid, static_cast<std::size_t>(nx - x));
+          if (!next) break;
+          x = static_cast<int>(static_cast<const std::uint8_t *>(next) - t);
         }
         int e = x + 1;
         const int emax = (nx - x > kChunk) ? x + kChunk : nx;
