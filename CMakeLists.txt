@@ -38,6 +38,9 @@ add_library(lbm_core STATIC ${LBM_CORE_SOURCES})
 # more freely: +15-25 % in single precision (docs/performance.md).
 set_source_files_properties(${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_collision.cpp PROPERTIES
                             COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
+# the walls' row-wise moments and Navier fit: the same reason
+set_source_files_properties(${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_boundary.cpp PROPERTIES
+                            COMPILE_OPTIONS "-ffp-contract=off")
 target_include_directories(lbm_core PUBLIC ${CMAKE_SOURCE_DIR}/liggghts_lbm)
 target_link_libraries(lbm_core PUBLIC MPI::MPI_CXX Eigen3::Eigen PRIVATE lbm_warnings)
 set_target_properties(lbm_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -50,32 +50,6 @@ int mirror_direction(int i, int dim_mask) {
   return -1;  // unreachable for D3Q19
 }
 
-// Post-collision rho and u of cell c (as Lattice::moments, same arithmetic in
-// the same order) from the typed population array, for an owned cell.
-template <class T>
-inline void owned_moments(const T *A, const std::ptrdiff_t post[kQ], std::ptrdiff_t c, const double *force,
-                          double &rho, double u[3]) {
-  double f[kQ];
-  for (int i = 0; i < kQ; ++i) f[i] = static_cast<double>(A[post[i] + c]) + kWeight[i];
-  double r = 0.0, jx = 0.0, jy = 0.0, jz = 0.0;
-  for (int i = 0; i < kQ; ++i) {
-    r += f[i];
-    jx += kCx[i] * f[i];
-    jy += kCy[i] * f[i];
-    jz += kCz[i] * f[i];
-  }
-  if (force) {
-    jx -= 0.5 * force[0];
-    jy -= 0.5 * force[1];
-    jz -= 0.5 * force[2];
-  }
-  rho = r;
-  const double inv = 1.0 / r;
-  u[0] = jx * inv;
-  u[1] = jy * inv;
-  u[2] = jz * inv;
-}
-
 // ---- one rule per wall type ------------------------------------------------
 // Wall velocity u_w of face h seen by the fluid node at x (cell c), for the
 // Ladd moving-wall term: kNoSlip 0, kMoving the given velocity, kNavierSlip
@@ -185,27 +159,74 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
             if (t[x] == kFluid) to[x] = (ts[x] == kFluid || ts[x] == kGhost) ? from_sp[x] : from_bb[x];
         }
       } else {
+        // moving / Navier: row-wise in chunks, direction by direction (unit
+        // stride), the same arithmetic per node as Lattice::moments() and the
+        // per-link code
         const std::ptrdiff_t to2 = (f % 2 ? -1 : 1) * stride[d];  // node 2 along the inward normal
-        for (int x = 0; x < w; ++x) {
-          const std::ptrdiff_t c = c0 + x;
-          if (type[c] != kFluid) continue;
-          NodeVelocity n1;
-          owned_moments(A, post, c, force, n1.rho, n1.u);
-          double uw[3];
-          wall_velocity(fb, f, n1,
-                        [&](double u2[3]) {
-                          const std::ptrdiff_t c2 = c + to2;
-                          const std::uint8_t t2 = type[c2];
-                          double r2;
-                          if (t2 == kFluid)
-                            owned_moments(A, post, c2, force, r2, u2);
-                          else if (t2 == kGhost)
-                            lat.moments(static_cast<std::size_t>(c2), force, r2, u2);
-                          return t2 == kFluid || t2 == kGhost;
-                        },
-                        uw);
-          for (int k = 0; k < ndirs; ++k)
-            A[pull[k] + c] = static_cast<T>(static_cast<double>(A[bb[k] + c]) + (0.0 + ladd_term(dirs[k], n1.rho, uw)));
+        const bool navier = ft == FaceType::kNavierSlip;
+        constexpr int kRow = 64;
+        double r1[kRow], j1[3][kRow], r2[kRow], j2[3][kRow], uw[3][kRow];
+        for (int x0 = 0; x0 < w; x0 += kRow) {
+          const int m = std::min(kRow, w - x0);
+          const std::ptrdiff_t cb = c0 + x0;
+          auto row_moments = [&](std::ptrdiff_t base, double *r, double (*j)[kRow]) {
+            for (int x = 0; x < m; ++x) r[x] = j[0][x] = j[1][x] = j[2][x] = 0.0;
+            for (int i = 0; i < kQ; ++i) {
+              const T *__restrict a = A + (post[i] + base);
+              const double wi = kWeight[i], cx = kCx[i], cy = kCy[i], cz = kCz[i];
+              for (int x = 0; x < m; ++x) {
+                const double fi = static_cast<double>(a[x]) + wi;
+                r[x] += fi;
+                j[0][x] += cx * fi;
+                j[1][x] += cy * fi;
+                j[2][x] += cz * fi;
+              }
+            }
+            for (int x = 0; x < m; ++x) {
+              double jx = j[0][x], jy = j[1][x], jz = j[2][x];
+              if (force) {
+                jx -= 0.5 * force[0];
+                jy -= 0.5 * force[1];
+                jz -= 0.5 * force[2];
+              }
+              const double inv = 1.0 / r[x];
+              j[0][x] = jx * inv;  // now u
+              j[1][x] = jy * inv;
+              j[2][x] = jz * inv;
+            }
+          };
+          row_moments(cb, r1, j1);
+          if (navier) row_moments(cb + to2, r2, j2);
+          for (int x = 0; x < m; ++x) {
+            const std::ptrdiff_t c = cb + x;
+            if (t[x0 + x] != kFluid) continue;
+            NodeVelocity n1{r1[x], {j1[0][x], j1[1][x], j1[2][x]}};
+            double v[3];
+            wall_velocity(fb, f, n1,
+                          [&](double u2[3]) {
+                            const std::uint8_t t2 = type[c + to2];
+                            double rr;
+                            if (t2 == kFluid) {
+                              for (int e = 0; e < 3; ++e) u2[e] = j2[e][x];
+                            } else if (t2 == kGhost) {
+                              lat.moments(static_cast<std::size_t>(c + to2), force, rr, u2);
+                            }
+                            return t2 == kFluid || t2 == kGhost;
+                          },
+                          v);
+            for (int e = 0; e < 3; ++e) uw[e][x] = v[e];
+          }
+          for (int k = 0; k < ndirs; ++k) {
+            const int i = dirs[k];
+            T *__restrict to = A + (pull[k] + cb);
+            const T *__restrict from = A + (bb[k] + cb);
+            const std::uint8_t *__restrict tt = t + x0;
+            for (int x = 0; x < m; ++x) {
+              if (tt[x] != kFluid) continue;
+              const double u[3] = {uw[0][x], uw[1][x], uw[2][x]};
+              to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, r1[x], u)));
+            }
+          }
         }
       }
     }

@@ -25,6 +25,9 @@
 #include "lbm_decomposition.h"
 #include "lbm_halo.h"
 #include "lbm_lattice.h"
+#include "lbm_restart.h"
+#include "lbm_solver.h"
+#include <memory>
 #ifdef LBM_TEST_HAVE_KERNEL
 #include "lbm_collision.h"
 #endif
@@ -390,6 +393,7 @@ struct FluidCase {
   bool walls;  // no-slip z lo, free-slip z hi (only with the core boundaries)
   CollisionParams params;
   HaloMode parallel_halo = HaloMode::kAll;  // halo mode of the parallel runs (serial: kAll)
+  Precision precision = Precision::kDouble;
 };
 
 // Random perturbation of rest state (function of the global index only) plus
@@ -472,14 +476,14 @@ void compare_with_serial(const FluidCase &fc, int steps) {
   if (world_rank() == 0) {
     const int one[3] = {1, 1, 1};
     const BlockDecomposition b1 = decompose_uniform(fc.N, one, fc.periodic, MPI_COMM_SELF);
-    Lattice lat(fc.N[0], fc.N[1], fc.N[2], b1.offset);
+    Lattice lat(fc.N[0], fc.N[1], fc.N[2], b1.offset, 1.0, fc.precision);
     run_fluid(lat, b1, fc, steps, HaloMode::kAll);
     serial = gather(lat, b1);
   }
   for (const auto &g : grids_for_world()) {
     SCOPED_TRACE(grid_name(g));
     const BlockDecomposition b = decompose_uniform(fc.N, g.data(), fc.periodic, MPI_COMM_WORLD);
-    Lattice lat(b.local_nodes[0], b.local_nodes[1], b.local_nodes[2], b.offset);
+    Lattice lat(b.local_nodes[0], b.local_nodes[1], b.local_nodes[2], b.offset, 1.0, fc.precision);
     run_fluid(lat, b, fc, steps, fc.parallel_halo);
     const std::vector<double> par = gather(lat, b);
     long long diff = 0;
@@ -540,6 +544,16 @@ TEST(HaloFluid, FlumeOneNodePerRankAlongWallNormalBitwiseEqualsSerial) {
   compare_with_serial(fc, 200);
 }
 
+TEST(HaloFluid, FlumeWallsSinglePrecisionBitwiseEqualsSerial) {
+  FluidCase fc{{12, 8, 6}, {true, false, false}, true, {}};
+  fc.params.tau = 0.55;
+  fc.params.force[0] = 2e-6;
+  fc.params.smagorinsky_cs = 0.1;
+  fc.params.bulk_tau = 1.0;
+  fc.precision = Precision::kSingle;
+  compare_with_serial(fc, 201);  // odd: ends in phase 1
+}
+
 TEST(HaloFluid, FlumeWallsInwardHaloBitwiseEqualsSerial) {
   // The 5-population halo (HaloMode::kInward) supplies everything the kernel
   // and the box-face walls read: same populations as the full halo, bit for bit.
@@ -586,3 +600,74 @@ int main(int argc, char **argv) {
   MPI_Finalize();
   return worst;
 }
+
+#ifdef LBM_TEST_HAVE_BOUNDARY
+namespace {
+std::unique_ptr<FluidSolver> flume_solver(Precision prec) {
+  const int N[3] = {10, 7, 6};
+  const bool per[3] = {true, false, false};
+  int grid[3] = {1, 1, 1};
+  grid[0] = world_size() >= 2 ? 2 : 1;
+  grid[2] = world_size() >= 4 ? 2 : 1;
+  const BlockDecomposition b = decompose_uniform(N, grid, per, MPI_COMM_WORLD);
+  SolverParams sp;
+  for (int d = 0; d < 3; ++d) sp.box_hi[d] = N[d];
+  sp.collision.tau = 0.56;
+  sp.collision.smagorinsky_cs = 0.1;
+  sp.faces.face[2].type = sp.faces.face[3].type = FaceType::kNavierSlip;
+  sp.faces.face[2].slip_length = sp.faces.face[3].slip_length = 1.5;
+  sp.faces.face[4].type = FaceType::kNoSlip;
+  sp.faces.face[5].type = FaceType::kFreeSlip;
+  sp.body_acceleration_si[0] = 3e-6;
+  sp.init_velocity_si[1] = 1e-3;
+  sp.precision = prec;
+  sp.check_every = 0;
+  return std::make_unique<FluidSolver>(b, sp);
+}
+}  // namespace
+
+TEST(FluidRestart, ContinuesBitwiseFromEvenAndOddStepsAndReadsVersion1) {
+  // N steps, restart blob, M steps == N + M steps, bit for bit, whichever the
+  // phase of the in-place streaming at the restart (N even or odd), in both
+  // precisions; a version-1 blob (the two-grid solver: unshifted
+  // populations) is read and converted.
+  for (Precision prec : {Precision::kDouble, Precision::kSingle})
+    for (int n1 : {20, 21}) {
+      SCOPED_TRACE(std::string(prec == Precision::kSingle ? "single" : "double") + " N=" + std::to_string(n1));
+      auto full = flume_solver(prec);
+      for (int s = 0; s < n1 + 17; ++s) full->step();
+      auto a = flume_solver(prec);
+      for (int s = 0; s < n1; ++s) a->step();
+      std::vector<char> blob = pack_fluid_restart(*a);
+      long long size = static_cast<long long>(blob.size());
+      MPI_Bcast(&size, 1, MPI_LONG_LONG, 0, MPI_COMM_WORLD);
+      blob.resize(static_cast<std::size_t>(size));
+      MPI_Bcast(blob.data(), static_cast<int>(size), MPI_CHAR, 0, MPI_COMM_WORLD);
+      RestartHeader h;
+      std::vector<double> pops;
+      unpack_fluid_restart(blob.data(), blob.size(), h, pops);
+      EXPECT_EQ(h.version, 2);
+      auto b = flume_solver(prec);
+      apply_fluid_restart(*b, h, pops);
+      EXPECT_EQ(b->steps_done(), n1);
+      for (int s = 0; s < 17; ++s) b->step();
+      const std::vector<double> pf = full->gather_populations(0, true), pb = b->gather_populations(0, true);
+      if (world_rank() == 0) {
+        ASSERT_EQ(pf.size(), pb.size());
+        EXPECT_EQ(std::memcmp(pf.data(), pb.data(), pf.size() * sizeof(double)), 0);
+      }
+      // version 1: unshifted populations
+      std::vector<double> v1(pops.size());
+      for (std::size_t k = 0; k < pops.size(); ++k) v1[k] = pops[k] + kWeight[k % kQ];
+      h.version = 1;
+      auto c = flume_solver(prec);
+      apply_fluid_restart(*c, h, v1);
+      const std::vector<double> pc = c->gather_populations(0, false), pa = a->gather_populations(0, false);
+      if (world_rank() == 0) {
+        double emax = 0;
+        for (std::size_t k = 0; k < pc.size(); ++k) emax = std::fmax(emax, std::fabs(pc[k] - pa[k]));
+        EXPECT_LT(emax, prec == Precision::kSingle ? 1e-8 : 1e-16);
+      }
+    }
+}
+#endif

@@ -129,6 +129,13 @@ TEST(FluidConfig, ParseErrorsNameKeywordAndRange) {
   EXPECT_TRUE(contains(parse_error("dx 1 nu 1 collision bgk magic 0.25"), "'magic' only applies to 'collision trt'"));
   EXPECT_TRUE(contains(parse_error("dx 1 nu 1 vtk 10"), "keyword 'vtk' expects a file prefix"));
   EXPECT_TRUE(contains(parse_error("dx 1 nu 1 bulk_viscosity 0"), "keyword 'bulk_viscosity' expects a number > 0 [m^2/s]"));
+  EXPECT_TRUE(contains(parse_error("dx 1 nu 1 precision half"), "keyword 'precision' expects single or double, got 'half'"));
+}
+
+TEST(FluidConfig, PrecisionKeyword) {
+  EXPECT_EQ(parse("dx 1 nu 1").precision, Precision::kDouble);  // the default
+  EXPECT_EQ(parse("dx 1 nu 1 precision single").precision, Precision::kSingle);
+  EXPECT_EQ(parse("dx 1 nu 1 precision double").precision, Precision::kDouble);
 }
 
 TEST(FluidConfig, BulkViscosityGivesBulkTau) {

@@ -79,6 +79,10 @@ def test_fluid_decks_contents(tmp_path, lib):
     fs = decks.FluidSpec(dx=1e-3, shrink=0.7, interpolation="simple")
     f2 = decks.flume_deck(tmp_path / "fl2", lib, fs, 0.05, n_grains=10, L=0.03, W=0.011, H=0.05, sim_time=0.1)
     assert "lbm/couple fluid lbm shrink 0.7 buoyancy yes interpolation simple" in f2.input.read_text()
+    assert "precision" not in t  # double, the default of lbm/fluid
+    f3 = decks.flume_deck(tmp_path / "fl3", lib, decks.FluidSpec(dx=1e-3, shrink=0.7, precision="single"), 0.05,
+                          n_grains=10, L=0.03, W=0.011, H=0.05, sim_time=0.1)
+    assert "precision single" in f3.input.read_text()
     sp = decks.flume_deck(tmp_path / "sp", [], fl, 0.05, n_grains=10, L=0.03, W=0.011, H=0.05, sim_time=0.1,
                           sphere_diameter=4e-3, rho_s=2500.0)
     assert "density constant 2500" in sp.input.read_text() and sp.meta["spheres"]

@@ -330,6 +330,8 @@ MPI_CASES = {
         grids={1: "1 1 1", 2: "1 1 2", 4: "4 1 1"},
     ),
 }
+# the same duct with single-precision populations (exact copies in either precision)
+MPI_CASES["duct_single"] = dict(MPI_CASES["duct"], fluid=MPI_CASES["duct"]["fluid"] + " precision single")
 
 
 @pytest.mark.parametrize("case", sorted(MPI_CASES))
@@ -362,24 +364,29 @@ def test_mpi_equality(tmp_path, liggghts_lbm, case):
 # (4) restart equality: 2N steps == N steps, write_restart, read_restart, N steps
 
 
-def test_restart_equality(tmp_path, liggghts_lbm):
+@pytest.mark.parametrize("precision,split", [("double", 200), ("single", 202)],
+                         ids=["double_even_step", "single_odd_step"])
+def test_restart_equality(tmp_path, liggghts_lbm, precision, split):
+    """In-place streaming leaves the lattice in an even or odd phase: a restart
+    written after 100 (even) or 101 (odd) LBM steps continues bitwise, in both
+    storage precisions."""
     c = MPI_CASES["duct"]
-    fluid = c["fluid"].replace("vtk 200", "vtk 100").replace("dt_lbm 0.025", "every 2")
+    fluid = c["fluid"].replace("vtk 200", "vtk 100").replace("dt_lbm 0.025", "every 2") + f" precision {precision}"
     common = dict(boundary=c["boundary"], box=c["box"], timestep="0.0125", thermo="50")
     full = tmp_path / "full"
     full.mkdir()
     run(liggghts_lbm, write_deck(full, "full.in", fluid=fluid, run="400", **common))
     part = tmp_path / "part"
     part.mkdir()
-    run(liggghts_lbm, write_deck(part, "a.in", fluid=fluid, run="200", post="write_restart fl.restart", **common))
+    run(liggghts_lbm, write_deck(part, "a.in", fluid=fluid, run=str(split), post="write_restart fl.restart", **common))
     # continue on 2 ranks: the restart data are in global node order
     proc = run(
         liggghts_lbm,
         write_deck(part, "b.in", template="fluid_restart.in", restart="fl.restart", timestep="0.0125",
-                   fluid=fluid, run="200", thermo="50", processors="1 2 1"),
+                   fluid=fluid, run=str(400 - split), thermo="50", processors="1 2 1"),
         np_=2,
     )
-    assert "fluid state read from the restart file (100 LBM steps done)" in proc.stdout
+    assert f"fluid state read from the restart file ({split // 2} LBM steps done)" in proc.stdout
     vf = read_vti_global(full / "out" / "f_200.pvti")
     vr = read_vti_global(part / "out" / "f_200.pvti")
     np.testing.assert_array_equal(vr["velocity"], vf["velocity"])

@@ -162,7 +162,8 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
             for e in grains:
                 folder = out / study / f"dx{dx * 1e3:g}mm_sk{sk:g}" / e.name
                 fl = FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"],
-                               bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)))
+                               bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
+                               precision=_precision(args))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
     print(f"wrote {len(decks)} settling decks under {out}")
@@ -173,6 +174,11 @@ def _bulk_tau(args: argparse.Namespace, p: dict) -> float:
     """--bulk-tau if given (also absent in the pipeline's namespace), else the scale's value (scales.py)."""
     v = getattr(args, "bulk_tau", None)
     return float(p.get("bulk_tau", 0.0) if v is None else v)
+
+
+def _precision(args: argparse.Namespace) -> str:
+    """--precision if given (absent in the pipeline's namespace), else fix lbm/fluid's default, double."""
+    return str(getattr(args, "precision", None) or "double")
 
 
 def cmd_settling(args: argparse.Namespace) -> int:
@@ -239,7 +245,8 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
-                       bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)))
+                       bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
+                       precision=_precision(args))
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
@@ -452,6 +459,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--bulk-tau", type=float,
                    help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's, 0 = off); "
                         "use the flume's value to calibrate Sk with the flume's fluid model (docs/coupling.md)")
+    p.add_argument("--precision", choices=("double", "single"),
+                   help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
+                        "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
     p.set_defaults(func=cmd_settling)
 
     p = sub.add_parser("calibrate-sk", help="Sk from a target settling velocity (Brent + bootstrap over grains)")
@@ -476,6 +486,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--bulk-tau", type=float,
                    help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's 1.0, 0 = off); "
                         "damps the sound waves behind the contact instability of light grains (docs/coupling.md)")
+    p.add_argument("--precision", choices=("double", "single"),
+                   help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
+                        "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
     p.set_defaults(func=cmd_flume)
 
     p = sub.add_parser("orientation", help="orientation PDFs, flights, ascending/descending of a flume run (3.3)")

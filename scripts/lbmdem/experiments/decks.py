@@ -328,6 +328,9 @@ class FluidSpec:
     bulk_tau: float = 0.0
     # lbm/couple mass_conserving: Bouzidi links that conserve mass (docs/coupling.md, "Limitations")
     mass_conserving: bool = False
+    # population storage of fix lbm/fluid: "double" (the fix's default) or "single" (float storage and
+    # arithmetic, 1.7-2.2x faster; settling and drag equal to 1e-5, docs/lbm_core.md "Precision")
+    precision: str = "double"
     vtk_every: int = 0
     profile_every: int = 0
 
@@ -352,6 +355,8 @@ class FluidSpec:
             parts.append(f"bulk_viscosity {self.bulk_viscosity(dem_dt):.6g}")
         if gravity:
             parts.append(gravity)
+        if self.precision != "double":
+            parts.append(f"precision {self.precision}")
         if self.vtk_every:
             parts.append(f"vtk {self.vtk_every} post/fluid")
         if self.profile_every:
