@@ -396,6 +396,71 @@ inline void pass_all_pairs(const T *const *s, T *const *d, int n, const RowBuffe
   (pass_pair<T, R, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
 }
 
+template <int I, class T, class R, int FORCE, bool BULK>
+__attribute__((always_inline)) inline void state_pair(const R (&g)[kQ], const NodeState<R> &st, R op, R om, R bulk,
+                                                      const KernelConsts<R> &k, T *const *d, int x) {
+  R a, c;
+  collide_pair<I, R, FORCE, BULK>(g[I], g[I + 1], st, op, om, bulk, k, a, c);
+  d[I][x] = T(a);
+  d[I + 1][x] = T(c);
+}
+
+// Pass 2 in one loop: the rest population and the 9 pairs of every node
+// from the node state in the row buffers (the terms shared by the pairs are
+// computed once per node; same functions as pass_rest / pass_pair).
+template <class T, class R, bool LES, int FORCE, bool BULK>
+inline void pass_collide(const T *const *s, T *const *dp, int n, const RowBuffers<R> &b, const KernelConsts<R> &k) {
+  const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
+  const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
+  const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
+  const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
+  const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
+  const T *__restrict s18 = s[18];
+  T *__restrict d0 = dp[0], *__restrict d1 = dp[1], *__restrict d2 = dp[2], *__restrict d3 = dp[3];
+  T *__restrict d4 = dp[4], *__restrict d5 = dp[5], *__restrict d6 = dp[6], *__restrict d7 = dp[7];
+  T *__restrict d8 = dp[8], *__restrict d9 = dp[9], *__restrict d10 = dp[10], *__restrict d11 = dp[11];
+  T *__restrict d12 = dp[12], *__restrict d13 = dp[13], *__restrict d14 = dp[14];
+  T *__restrict d15 = dp[15], *__restrict d16 = dp[16], *__restrict d17 = dp[17];
+  T *__restrict d18 = dp[18];
+  T *const d[kQ] = {d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16, d17, d18};
+  const R *__restrict bdr = b.drho;
+  const R *__restrict brho = b.rho;
+  const R *__restrict bux = b.ux;
+  const R *__restrict buy = b.uy;
+  const R *__restrict buz = b.uz;
+  const R *__restrict busq = b.usq;
+  const R *__restrict buf = b.uf;
+  const R *__restrict bomp = b.omp;
+  const R *__restrict bomm = b.omm;
+  const R *__restrict bbulk = b.bulk;
+#pragma GCC ivdep
+  for (int x = 0; x < n; ++x) {
+    const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
+                     R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
+                     R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
+    NodeState<R> st;
+    st.drho = bdr[x];
+    st.rho = brho[x];
+    st.ux = bux[x];
+    st.uy = buy[x];
+    st.uz = buz[x];
+    st.usq = busq[x];
+    st.uf = FORCE ? buf[x] : R(0);
+    const R op = LES ? bomp[x] : k.om_p, om = LES ? bomm[x] : k.om_m;
+    const R bulk = BULK ? bbulk[x] : R(0);
+    d0[x] = T(collide_rest<R, FORCE, BULK>(g[0], st.drho, st.rho, st.usq, st.uf, op, bulk));
+    state_pair<1, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<3, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<5, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<7, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<9, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<11, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<13, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<15, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<17, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+  }
+}
+
 template <int I, class T, class R, int FORCE>
 __attribute__((always_inline)) inline void fused_pair(const R (&g)[kQ], const NodeState<R> &st,
                                                       const KernelConsts<R> &k, T *const *d, int x) {
@@ -544,8 +609,16 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           pass_moments<T, R, LES, FORCE, BULK>(s, n, b, k);
           if constexpr (LES) les_rates<R, BGK>(n, b, k);
           if constexpr (BULK) bulk_terms<R, LES>(n, b, k);
-          pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
-          pass_all_pairs<T, R, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+          // pass 2 in one loop without body force (periodic 128^3, one core:
+          // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop
+          // per pair with it (the fused loop's register pressure: single
+          // TRT + force -28 %, LES + bulk + force equal)
+          if constexpr (FORCE == kNoForce) {
+            pass_collide<T, R, LES, FORCE, BULK>(s, d, n, b, k);
+          } else {
+            pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
+            pass_all_pairs<T, R, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+          }
         }
         if (diag) {
           double *__restrict lm = lanes.dmass;
