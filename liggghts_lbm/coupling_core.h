@@ -12,8 +12,8 @@
 //      exact wall distance q as the first intersection with the union of the
 //      owning body's spheres, and writes the Bouzidi-Firdaouss-Lallemand (2001)
 //      interpolated bounce-back value with the moving-wall term into the pull
-//      slot src[i][x - c_i] (simple bounce-back where the second fluid node is
-//      missing, counted);
+//      slot of f_i(x) (Lattice::set_pull; simple bounce-back where the second
+//      fluid node is missing, counted);
 //   4. accumulates the momentum-exchange force per link (Ladd 1994 with the
 //      Galilean-invariant correction of Wen et al. 2014) and the torque about
 //      the body's centre of mass, per body.
@@ -22,8 +22,9 @@
 // its OWNED fluid nodes (each link counted exactly once over all ranks); the
 // caller reduces them over ranks (MPI_Allreduce over the body index).
 //
-// Derivation (pull form, see docs/coupling.md): fluid node x pulls f_i(x) from
-// src[i][x - c_i]. If x_s = x - c_i is solid, the population that arrives is
+// Derivation (pull form, see docs/coupling.md): fluid node x reads f_i(x) from
+// its pull slot (lbm_lattice.h, both phases of the in-place streaming). If
+// x_s = x - c_i is solid, the population that arrives is
 // the one that left x in the direction ib = opp(i) (towards the wall) and was
 // reflected. With q the wall distance from x along c_ib (wall point
 // x_b = x + q c_ib), u_w the wall velocity at x_b and f~ post-collision values:

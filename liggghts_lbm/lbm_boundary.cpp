@@ -393,29 +393,40 @@ void for_box(const int lo[3], const int hi[3], Fn &&fn) {
 
 }  // namespace
 
+namespace {
+
+// Forward over the periodic dimensions (x, then y, then z), the layers
+// spanning the ghost cells of the dimensions already done, so edges and
+// corners are reached by composition: fn(ghost cell, image cell).
+template <class Fn>
+void for_each_forward_image(const Lattice &lattice, const bool periodic[3], Fn &&fn) {
+  const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};
+  for (int d = 0; d < 3; ++d) {
+    if (!periodic[d]) continue;
+    for (int side = 0; side < 2; ++side) {
+      int lo[3], hi[3];
+      layer_box(n, d, side ? n[d] : -1, true, false, lo, hi);
+      const int shift = side ? -n[d] : n[d];
+      for_box(lo, hi, [&](int x, int y, int z) {
+        int im[3] = {x, y, z};
+        im[d] += shift;
+        fn(lattice.cell(x, y, z), lattice.cell(im[0], im[1], im[2]));
+      });
+    }
+  }
+}
+
+}  // namespace
+
 void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
   const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};
   const int *cv[3] = {kCx, kCy, kCz};
+  const std::size_t N = lattice.cell_count();
   if (lattice.phase() == 1) {
-    // Post values are local (A[opp j][x]): copy all 19 slots of every image
-    // cell, dimension by dimension (x, y, z); dimensions already copied run
-    // over the padded range, so edges and corners are filled by composition.
-    for (int d = 0; d < 3; ++d) {
-      if (!periodic[d]) continue;
-      for (int side = 0; side < 2; ++side) {
-        int lo[3], hi[3];
-        layer_box(n, d, side ? n[d] : -1, true, false, lo, hi);
-        const int shift = side ? -n[d] : n[d];
-        for_box(lo, hi, [&](int x, int y, int z) {
-          int im[3] = {x, y, z};
-          im[d] += shift;
-          const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
-          for (int i = 0; i < kQ; ++i)
-            lattice.copy_raw(static_cast<std::size_t>(i) * lattice.cell_count() + g,
-                             static_cast<std::size_t>(i) * lattice.cell_count() + o);
-        });
-      }
-    }
+    // Post values are local (A[opp j][x]): copy all 19 slots of every image cell.
+    for_each_forward_image(lattice, periodic, [&](std::size_t g, std::size_t o) {
+      for (int i = 0; i < kQ; ++i) lattice.copy_raw(static_cast<std::size_t>(i) * N + g, static_cast<std::size_t>(i) * N + o);
+    });
     return;
   }
   // Phase 0: what the odd sweep streamed out of the block into a ghost cell g
@@ -434,37 +445,20 @@ void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
         im[d] += shift;
         const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
         for (int k = 0; k < kQ; ++k)
-          if (cv[d][k] == out)
-            lattice.copy_raw(static_cast<std::size_t>(k) * lattice.cell_count() + o,
-                             static_cast<std::size_t>(k) * lattice.cell_count() + g);
+          if (cv[d][k] == out) lattice.copy_raw(static_cast<std::size_t>(k) * N + o, static_cast<std::size_t>(k) * N + g);
       });
     }
   }
   // and the 19 post values of every ghost cell into the ghost-post store
-  // (forward, x then y then z, as in phase 1)
-  bool any = false;
-  for (int d = 0; d < 3; ++d) {
-    if (!periodic[d]) continue;
-    any = true;
-    for (int side = 0; side < 2; ++side) {
-      int lo[3], hi[3];
-      layer_box(n, d, side ? n[d] : -1, true, false, lo, hi);
-      const int shift = side ? -n[d] : n[d];
-      for_box(lo, hi, [&](int x, int y, int z) {
-        int im[3] = {x, y, z};
-        im[d] += shift;
-        const std::size_t g = lattice.cell(x, y, z), o = lattice.cell(im[0], im[1], im[2]);
-        double *to = lattice.ghost_post_slot(g);
-        if (lattice.in_ghost_layer(o)) {
-          const double *from = lattice.ghost_post_slot(o);
-          for (int j = 0; j < kQ; ++j) to[j] = from[j];
-        } else {
-          for (int j = 0; j < kQ; ++j) to[j] = lattice.post(j, o);
-        }
-      });
+  for_each_forward_image(lattice, periodic, [&](std::size_t g, std::size_t o) {
+    double *to = lattice.ghost_post_slot(g);
+    if (lattice.in_ghost_layer(o)) {
+      const double *from = lattice.ghost_post_slot(o);
+      for (int j = 0; j < kQ; ++j) to[j] = from[j];
+    } else {
+      for (int j = 0; j < kQ; ++j) to[j] = lattice.post(j, o);
     }
-  }
-  (void)any;
+  });
   lattice.set_ghost_posts_valid(true);
 }
 

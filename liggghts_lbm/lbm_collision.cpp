@@ -12,7 +12,7 @@
 // Structure: the owned block is swept row by row (x fastest); each row is split
 // into runs of consecutive kFluid nodes, each run into chunks of at most kChunk
 // nodes. Without LES, body force and bulk viscosity: one fused unit-stride
-// loop per chunk (pass_fused): 19 loads into registers, moments, collision of
+// loop per chunk (pass_collide): 19 loads into registers, moments, collision of
 // the rest population and the 9 opposite pairs, 19 stores. Otherwise two
 // passes that the compiler vectorises:
 //   pass 1 (pass_moments): load the 19 populations of every node of the chunk,
@@ -405,77 +405,17 @@ __attribute__((always_inline)) inline void state_pair(const R (&g)[kQ], const No
   d[I + 1][x] = T(c);
 }
 
-// Pass 2 in one loop: the rest population and the 9 pairs of every node
-// from the node state in the row buffers (the terms shared by the pairs are
-// computed once per node; same functions as pass_rest / pass_pair).
-template <class T, class R, bool LES, int FORCE, bool BULK>
-inline void pass_collide(const T *const *s, T *const *dp, int n, const RowBuffers<R> &b, const KernelConsts<R> &k) {
-  const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
-  const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
-  const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
-  const T *__restrict s12 = s[12], *__restrict s13 = s[13], *__restrict s14 = s[14];
-  const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
-  const T *__restrict s18 = s[18];
-  T *__restrict d0 = dp[0], *__restrict d1 = dp[1], *__restrict d2 = dp[2], *__restrict d3 = dp[3];
-  T *__restrict d4 = dp[4], *__restrict d5 = dp[5], *__restrict d6 = dp[6], *__restrict d7 = dp[7];
-  T *__restrict d8 = dp[8], *__restrict d9 = dp[9], *__restrict d10 = dp[10], *__restrict d11 = dp[11];
-  T *__restrict d12 = dp[12], *__restrict d13 = dp[13], *__restrict d14 = dp[14];
-  T *__restrict d15 = dp[15], *__restrict d16 = dp[16], *__restrict d17 = dp[17];
-  T *__restrict d18 = dp[18];
-  T *const d[kQ] = {d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16, d17, d18};
-  const R *__restrict bdr = b.drho;
-  const R *__restrict brho = b.rho;
-  const R *__restrict bux = b.ux;
-  const R *__restrict buy = b.uy;
-  const R *__restrict buz = b.uz;
-  const R *__restrict busq = b.usq;
-  const R *__restrict buf = b.uf;
-  const R *__restrict bomp = b.omp;
-  const R *__restrict bomm = b.omm;
-  const R *__restrict bbulk = b.bulk;
-#pragma GCC ivdep
-  for (int x = 0; x < n; ++x) {
-    const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
-                     R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
-                     R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
-    NodeState<R> st;
-    st.drho = bdr[x];
-    st.rho = brho[x];
-    st.ux = bux[x];
-    st.uy = buy[x];
-    st.uz = buz[x];
-    st.usq = busq[x];
-    st.uf = FORCE ? buf[x] : R(0);
-    const R op = LES ? bomp[x] : k.om_p, om = LES ? bomm[x] : k.om_m;
-    const R bulk = BULK ? bbulk[x] : R(0);
-    d0[x] = T(collide_rest<R, FORCE, BULK>(g[0], st.drho, st.rho, st.usq, st.uf, op, bulk));
-    state_pair<1, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<3, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<5, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<7, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<9, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<11, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<13, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<15, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-    state_pair<17, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
-  }
-}
-
-template <int I, class T, class R, int FORCE>
-__attribute__((always_inline)) inline void fused_pair(const R (&g)[kQ], const NodeState<R> &st,
-                                                      const KernelConsts<R> &k, T *const *d, int x) {
-  R a, c;
-  collide_pair<I, R, FORCE, false>(g[I], g[I + 1], st, k.om_p, k.om_m, R(0), k, a, c);
-  d[I][x] = T(a);
-  d[I + 1][x] = T(c);
-}
-
-// Single fused pass (LES and bulk off): loads, moments and collision of every
-// node in one loop, all 19 populations in registers (one vector of nodes at a
-// time), 19 loads and 19 stores per node. Same functions as the two passes
-// (bitwise identical results).
-template <class T, class R, int FORCE, bool DIAG>
-inline void pass_fused(const T *const *s, T *const *dp, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
+// One loop over the nodes of a chunk: loads, the node state and the
+// collision of the rest population and the 9 pairs, stores.
+//   FROM_BUFFERS = false (the fused kernel: no LES, no bulk viscosity): the
+//     state from node_moments in registers, 19 loads and 19 stores per node;
+//     DIAG keeps drho and u for the diagnostics;
+//   FROM_BUFFERS = true (pass 2 of the two-pass kernel): the state and the
+//     LES rates from the row buffers of pass 1.
+// Same functions as pass_rest / pass_pair (bitwise identical results).
+template <class T, class R, bool LES, int FORCE, bool BULK, bool FROM_BUFFERS, bool DIAG>
+inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
+  static_assert(FROM_BUFFERS || (!LES && !BULK), "LES and bulk viscosity need the moments pass");
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
   const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
@@ -490,31 +430,50 @@ inline void pass_fused(const T *const *s, T *const *dp, int n, RowBuffers<R> &b,
   T *__restrict d18 = dp[18];
   T *const d[kQ] = {d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16, d17, d18};
   R *__restrict bdr = b.drho;
+  R *__restrict brho = b.rho;
   R *__restrict bux = b.ux;
   R *__restrict buy = b.uy;
   R *__restrict buz = b.uz;
+  R *__restrict busq = b.usq;
+  R *__restrict buf = b.uf;
+  R *__restrict bomp = b.omp;
+  R *__restrict bomm = b.omm;
+  R *__restrict bbulk = b.bulk;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
     const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
                      R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
                      R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
-    const NodeState<R> st = node_moments<R, false, FORCE, false>(g, k);
-    if constexpr (DIAG) {
-      bdr[x] = st.drho;
-      bux[x] = st.ux;
-      buy[x] = st.uy;
-      buz[x] = st.uz;
+    NodeState<R> st;
+    if constexpr (FROM_BUFFERS) {
+      st.drho = bdr[x];
+      st.rho = brho[x];
+      st.ux = bux[x];
+      st.uy = buy[x];
+      st.uz = buz[x];
+      st.usq = busq[x];
+      st.uf = FORCE ? buf[x] : R(0);
+    } else {
+      st = node_moments<R, false, FORCE, false>(g, k);
+      if constexpr (DIAG) {
+        bdr[x] = st.drho;
+        bux[x] = st.ux;
+        buy[x] = st.uy;
+        buz[x] = st.uz;
+      }
     }
-    d0[x] = T(collide_rest<R, FORCE, false>(g[0], st.drho, st.rho, st.usq, st.uf, k.om_p, R(0)));
-    fused_pair<1, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<3, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<5, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<7, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<9, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<11, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<13, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<15, T, R, FORCE>(g, st, k, d, x);
-    fused_pair<17, T, R, FORCE>(g, st, k, d, x);
+    const R op = LES ? bomp[x] : k.om_p, om = LES ? bomm[x] : k.om_m;
+    const R bulk = BULK ? bbulk[x] : R(0);
+    d0[x] = T(collide_rest<R, FORCE, BULK>(g[0], st.drho, st.rho, st.usq, st.uf, op, bulk));
+    state_pair<1, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<3, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<5, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<7, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<9, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<11, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<13, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<15, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
+    state_pair<17, T, R, FORCE, BULK>(g, st, op, om, bulk, k, d, x);
   }
 }
 
@@ -600,9 +559,9 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
         constexpr bool kFused = !LES && FORCE == kNoForce && !BULK;
         if constexpr (kFused) {
           if (diag)
-            pass_fused<T, R, FORCE, true>(s, d, n, b, k);
+            pass_collide<T, R, false, FORCE, false, false, true>(s, d, n, b, k);
           else
-            pass_fused<T, R, FORCE, false>(s, d, n, b, k);
+            pass_collide<T, R, false, FORCE, false, false, false>(s, d, n, b, k);
         } else
 #endif
         {
@@ -614,7 +573,7 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           // per pair with it (the fused loop's register pressure: single
           // TRT + force -28 %, LES + bulk + force equal)
           if constexpr (FORCE == kNoForce) {
-            pass_collide<T, R, LES, FORCE, BULK>(s, d, n, b, k);
+            pass_collide<T, R, LES, FORCE, BULK, true, false>(s, d, n, b, k);
           } else {
             pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
             pass_all_pairs<T, R, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});

@@ -117,4 +117,16 @@ inline double l2_rel(const std::vector<double> &num, const std::vector<double> &
 
 inline BoxBoundaries periodic_box() { return BoxBoundaries{}; }
 
+// Force-driven flow in the square duct [0,1]^2 (no-slip walls, side H nodes):
+// series solution (e.g. White, Viscous Fluid Flow) at (Y, Z) in units of H,
+// odd terms m, n < terms.
+inline double square_duct_velocity(double G, double H, double nu, double Y, double Z, int terms = 200) {
+  double u = 0;
+  for (int m = 1; m < terms; m += 2)
+    for (int n = 1; n < terms; n += 2)
+      u += 16.0 * G * H * H / (nu * std::pow(M_PI, 4) * m * n * (m * m + n * n)) * std::sin(m * M_PI * Y) *
+           std::sin(n * M_PI * Z);
+  return u;
+}
+
 }  // namespace lbm_test

@@ -203,11 +203,7 @@ TEST(LbmWalls, SquareDuctMatchesSeriesSolution) {
   for (int z = 0; z < H; ++z)
     for (int y = 0; y < H; ++y) {
       const double Y = (y + 0.5) / H, Z = (z + 0.5) / H;
-      double ref = 0;
-      for (int m = 1; m < 200; m += 2)
-        for (int nn = 1; nn < 200; nn += 2)
-          ref += 16.0 * G * H * H / (nu * std::pow(M_PI, 4) * m * nn * (m * m + nn * nn)) * std::sin(m * M_PI * Y) *
-                 std::sin(nn * M_PI * Z);
+      const double ref = square_duct_velocity(G, H, nu, Y, Z);
       double rho, u[3];
       s.lat.moments(s.lat.cell(0, y, z), p.force, rho, u);
       e2 += (u[0] - ref) * (u[0] - ref);

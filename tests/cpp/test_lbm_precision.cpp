@@ -90,11 +90,7 @@ double duct_error(Precision prec) {
   for (int z = 0; z < H; ++z)
     for (int y = 0; y < H; ++y) {
       const double Y = (y + 0.5) / H, Z = (z + 0.5) / H;
-      double ref = 0;  // series solution of the square duct (e.g. White, Viscous Fluid Flow)
-      for (int m = 1; m < 120; m += 2)
-        for (int n = 1; n < 120; n += 2)
-          ref += 16.0 * G * H * H / (nu * std::pow(M_PI, 4) * m * n * (m * m + n * n)) * std::sin(m * M_PI * Y) *
-                 std::sin(n * M_PI * Z);
+      const double ref = square_duct_velocity(G, H, nu, Y, Z, 120);
       double rho, u[3];
       s.lat.moments(s.lat.cell(0, y, z), p.force, rho, u);
       e2 += (u[0] - ref) * (u[0] - ref);
