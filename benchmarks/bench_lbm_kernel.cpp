@@ -14,6 +14,8 @@
 //             (the set-up lbmpy is compared on).
 //   flume:    240 x 300 x 22, periodic x, Navier-slip y walls (b = 2),
 //             no-slip bottom, free-slip top, body force along x.
+//   blocked:  the periodic box with its lower 90 % of z layers non-fluid
+//             (kWall; the kernel skips them): MLUPS of the fluid nodes.
 //   Variants (each on its own FluidSolver, all interleaved, see run_lbm):
 //   trt, trt_les (Smagorinsky C = 0.1), bgk, bgk_les, *_bulk: with the
 //   Dellar (2001) bulk relaxation bulk_tau = 1; each in every --precision.
@@ -105,6 +107,7 @@ struct CaseSpec {
   bool periodic[3];
   BoxBoundaries faces;
   double force[3];
+  double blocked = 0.0;  // fraction of the z layers (from the bottom) that hold no fluid (kWall)
 };
 
 struct Variant {
@@ -154,6 +157,11 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
     sp.precision = vs[k].precision;
     solvers.push_back(std::make_unique<FluidSolver>(b, sp));
     Lattice &lat = solvers.back()->lattice();
+    if (cs.blocked > 0.0)  // a region that cannot hold fluid, skipped by the kernel
+      for (int z = 0; z < lat.nz(); ++z)
+        if (z + b.offset[2] < cs.blocked * cs.N[2])
+          for (int y = 0; y < lat.ny(); ++y)
+            for (int x = 0; x < lat.nx(); ++x) lat.node_type(lat.cell(x, y, z)) = kWall;
     for (int z = 0; z < lat.nz(); ++z)
       for (int y = 0; y < lat.ny(); ++y)
         for (int x = 0; x < lat.nx(); ++x) {
@@ -177,7 +185,18 @@ std::vector<LbmResult> run_lbm(const CaseSpec &cs, const std::vector<Variant> &v
     solvers[k]->reset_timing();
   }
 
-  const double nodes = static_cast<double>(b.global_node_count());
+  // MLUPS of the fluid nodes (the blocked case has fewer)
+  double nodes = static_cast<double>(b.global_node_count());
+  if (cs.blocked > 0.0) {
+    long long fluid = 0;
+    const Lattice &lat = solvers.front()->lattice();
+    for (int z = 0; z < lat.nz(); ++z)
+      for (int y = 0; y < lat.ny(); ++y)
+        for (int x = 0; x < lat.nx(); ++x) fluid += lat.node_type(lat.cell(x, y, z)) == kFluid;
+    long long total = 0;
+    MPI_Allreduce(&fluid, &total, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+    nodes = static_cast<double>(total);
+  }
   std::vector<std::vector<double>> mlups(nv), mlups_cpu(nv);
   for (int r = 0; r < repeats; ++r) {
     for (std::size_t j = 0; j < nv; ++j) {
@@ -373,7 +392,7 @@ int main(int argc, char **argv) {
     else {
       if (g_rank == 0)
         std::fprintf(stderr,
-                     "usage: bench_lbm_kernel [--cases periodic,flume,stream] "
+                     "usage: bench_lbm_kernel [--cases periodic,flume,blocked,stream] "
                      "[--variants trt,trt_les,bgk,bgk_les,trt_bulk,trt_les_bulk] [--precision double,single] "
                      "[--repeats R] [--seconds S] [--size N]\n");
       MPI_Finalize();
@@ -384,6 +403,10 @@ int main(int argc, char **argv) {
   std::vector<CaseSpec> specs;
   if (has(cases, "periodic")) {
     CaseSpec c{"periodic" + std::to_string(size), {size, size, size}, {true, true, true}, {}, {0, 0, 0}};
+    specs.push_back(c);
+  }
+  if (has(cases, "blocked")) {
+    CaseSpec c{"blocked" + std::to_string(size) + "_90pct", {size, size, size}, {true, true, true}, {}, {0, 0, 0}, 0.9};
     specs.push_back(c);
   }
   if (has(cases, "flume")) {

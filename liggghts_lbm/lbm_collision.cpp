@@ -70,9 +70,9 @@ struct alignas(64) RowBuffers {
   alignas(64) R uz[kChunk];
   alignas(64) R usq[kChunk];   // |u|^2
   alignas(64) R uf[kChunk];    // u . F (forcing only)
-  alignas(64) R omp[kChunk];   // omega+ (LES only; 2Q before les_rates)
+  alignas(64) R omp[kChunk];   // omega+ (LES only)
   alignas(64) R omm[kChunk];   // omega- (LES only)
-  alignas(64) R bulk[kChunk];  // trace correction B (BULK only), see bulk_terms()
+  alignas(64) R bulk[kChunk];  // bulk correction B (BULK only), see pass_moments()
 };
 
 struct alignas(64) DiagLanes {
@@ -83,32 +83,6 @@ struct alignas(64) DiagLanes {
   alignas(64) double u2max[kChunk];
   long long nodes = 0;
 };
-
-// In-place sqrt of a[0..n) (arguments >= 0). std::sqrt in a loop is not
-// vectorised by GCC unless -fno-math-errno (the errno branch is control flow),
-// so the LES pass calls this on its row buffers instead.
-inline void sqrt_inplace(double *__restrict a, int n) {
-  int x = 0;
-#if defined(__AVX512F__)
-  for (; x + 8 <= n; x += 8) _mm512_storeu_pd(a + x, _mm512_sqrt_pd(_mm512_loadu_pd(a + x)));
-#elif defined(__AVX__)
-  for (; x + 4 <= n; x += 4) _mm256_storeu_pd(a + x, _mm256_sqrt_pd(_mm256_loadu_pd(a + x)));
-#elif defined(__SSE2__)
-  for (; x + 2 <= n; x += 2) _mm_storeu_pd(a + x, _mm_sqrt_pd(_mm_loadu_pd(a + x)));
-#endif
-  for (; x < n; ++x) a[x] = std::sqrt(a[x]);
-}
-inline void sqrt_inplace(float *__restrict a, int n) {
-  int x = 0;
-#if defined(__AVX512F__)
-  for (; x + 16 <= n; x += 16) _mm512_storeu_ps(a + x, _mm512_sqrt_ps(_mm512_loadu_ps(a + x)));
-#elif defined(__AVX__)
-  for (; x + 8 <= n; x += 8) _mm256_storeu_ps(a + x, _mm256_sqrt_ps(_mm256_loadu_ps(a + x)));
-#elif defined(__SSE2__)
-  for (; x + 4 <= n; x += 4) _mm_storeu_ps(a + x, _mm_sqrt_ps(_mm_loadu_ps(a + x)));
-#endif
-  for (; x < n; ++x) a[x] = std::sqrt(a[x]);
-}
 
 // c . u for a lattice vector with compile-time components in {-1, 0, 1}
 // (at most two non-zero in D3Q19); no multiplications by 0 or 1.
@@ -253,8 +227,23 @@ __attribute__((always_inline)) inline void collide_pair(R gi, R go, const NodeSt
   }
 }
 
-// Pass 1: state of every node of one chunk into the row buffers.
-template <class T, class R, bool LES, int FORCE, bool BULK>
+// LES rates of one node from 2Q. Hou et al. (1996), Yu, Girimaji & Luo
+// (2005), lattice units dx = dt = 1:
+//   tau = tau0 + tau_t,  tau_t = (sqrt(tau0^2 + 18 Cs^2 sqrt(2 Q) / rho) - tau0) / 2,
+// omega+ = 1/tau, omega- from the magic parameter (TRT) or = omega+ (BGK).
+// (std::sqrt vectorises: the file is built with -fno-math-errno.)
+template <class R, bool BGK>
+__attribute__((always_inline)) inline void les_rates(R q2, R rho, const KernelConsts<R> &k, R &omp, R &omm) {
+  const R a = std::sqrt(k.tau0 * k.tau0 + k.les_c * std::sqrt(q2) / rho);
+  const R tau = R(0.5) * (k.tau0 + a);
+  omp = R(1) / tau;
+  omm = BGK ? omp : R(1) / (R(0.5) + k.lambda / (tau - R(0.5)));
+}
+
+// Pass 1: state of every node of one chunk into the row buffers, with LES
+// the local rates, with bulk viscosity the correction factor
+// B = (3/2)(omega+ - omega_b) T (Dellar 2001; applied in collide_pair / collide_rest).
+template <class T, class R, bool LES, int FORCE, bool BULK, bool BGK>
 inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
@@ -269,7 +258,8 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
   R *__restrict buz = b.uz;
   R *__restrict busq = b.usq;
   R *__restrict buf = b.uf;
-  R *__restrict bq = b.omp;
+  R *__restrict bomp = b.omp;
+  R *__restrict bomm = b.omm;
   R *__restrict bbulk = b.bulk;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
@@ -284,52 +274,17 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
     buz[x] = st.uz;
     busq[x] = st.usq;
     if constexpr (FORCE) buf[x] = st.uf;
-    if constexpr (BULK) bbulk[x] = st.trace;
-    if constexpr (LES) bq[x] = st.q2;
-  }
-}
-
-// LES rates from 2Q (left in b.omp by pass_moments). Hou et al. (1996), Yu,
-// Girimaji & Luo (2005), lattice units dx = dt = 1:
-//   tau = tau0 + tau_t,  tau_t = (sqrt(tau0^2 + 18 Cs^2 sqrt(2 Q) / rho) - tau0) / 2,
-// omega+ = 1/tau, omega- from the magic parameter (TRT) or = omega+ (BGK).
-template <class R, bool BGK>
-inline void les_rates(int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
-  R *__restrict a = b.omp;
-  R *__restrict om = b.omm;
-  const R *__restrict rho = b.rho;
-  const R tau0 = k.tau0, tau0sq = k.tau0 * k.tau0, les_c = k.les_c, lambda = k.lambda;
-  sqrt_inplace(a, n);  // sqrt(2Q)
-#pragma GCC ivdep
-  for (int x = 0; x < n; ++x) a[x] = tau0sq + les_c * a[x] / rho[x];
-  sqrt_inplace(a, n);
-#pragma GCC ivdep
-  for (int x = 0; x < n; ++x) {
-    const R tau = R(0.5) * (tau0 + a[x]);
-    const R omp = R(1) / tau;
-    a[x] = omp;
-    if constexpr (BGK) {
-      om[x] = omp;
-    } else {
-      om[x] = R(1) / (R(0.5) + lambda / (tau - R(0.5)));
+    R omp = k.om_p, omm = k.om_m;
+    if constexpr (LES) {
+      les_rates<R, BGK>(st.q2, st.rho, k, omp, omm);
+      bomp[x] = omp;
+      bomm[x] = omm;
     }
+    // Dellar (2001): the trace T of the non-equilibrium momentum flux decays
+    // with omega_b instead of omega+ when (3/2)(omega+ - omega_b) w_i (|c_i|^2 - 1) T
+    // is added (no mass or momentum; zero on the axes)
+    if constexpr (BULK) bbulk[x] = st.trace * (R(1.5) * (omp - k.om_b));
   }
-}
-
-// Bulk-viscosity correction (Dellar 2001): after the TRT/BGK collision the
-// trace T of the non-equilibrium momentum flux (with Guo's source) must decay
-// with omega_b instead of omega+. Adding
-//   Delta f_i = (omega+ - omega_b) (3/2) w_i (|c_i|^2 - 1) T
-// does it: it carries no mass or momentum, an isotropic second moment
-// (omega+ - omega_b) T I / 3, and is zero for the 6 axis directions, so only
-// the rest and the 12 diagonal populations change. Leaves B = (3/2)(omega+ - omega_b) T.
-template <class R, bool LES>
-inline void bulk_terms(int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
-  R *__restrict t = b.bulk;
-  const R *__restrict bomp = b.omp;
-  const R om_c = k.om_p, om_b = k.om_b;
-#pragma GCC ivdep
-  for (int x = 0; x < n; ++x) t[x] *= R(1.5) * ((LES ? bomp[x] : om_c) - om_b);
 }
 
 // Pass 2, rest population.
@@ -565,9 +520,7 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
         } else
 #endif
         {
-          pass_moments<T, R, LES, FORCE, BULK>(s, n, b, k);
-          if constexpr (LES) les_rates<R, BGK>(n, b, k);
-          if constexpr (BULK) bulk_terms<R, LES>(n, b, k);
+          pass_moments<T, R, LES, FORCE, BULK, BGK>(s, n, b, k);
           // pass 2 in one loop without body force (periodic 128^3, one core:
           // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop
           // per pair with it (the fused loop's register pressure: single
