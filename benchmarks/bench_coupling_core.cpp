@@ -197,9 +197,9 @@ Result run(int nbodies, double shrink, int steps, const std::vector<Grain> &libr
     FluidContext ctx{lat,       units, {0.5, 0.5, 0.5}, {0, 0, 0}, {double(n[0]), double(n[1]), double(n[2])},
                      {true, false, false}, {cp.force[0], cp.force[1], cp.force[2]}, {0, 0, 0}, step};
     const auto before = cpl.timing();
-    copy_periodic_ghosts(lat, periodic);
+    copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
     cpl.update_geometry(ctx);
-    copy_periodic_ghosts(lat, periodic);
+    copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
     const auto t1 = Clock::now();
     apply_face_boundaries(lat, faces, global_face, cp.force);
     const auto t2 = Clock::now();

@@ -418,7 +418,7 @@ void for_each_forward_image(const Lattice &lattice, const bool periodic[3], Fn &
 
 }  // namespace
 
-void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
+void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3], bool ghost_posts) {
   const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};
   const int *cv[3] = {kCx, kCy, kCz};
   const std::size_t N = lattice.cell_count();
@@ -449,6 +449,7 @@ void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]) {
       });
     }
   }
+  if (!ghost_posts) return;
   // and the 19 post values of every ghost cell into the ghost-post store
   for_each_forward_image(lattice, periodic, [&](std::size_t g, std::size_t o) {
     double *to = lattice.ghost_post_slot(g);

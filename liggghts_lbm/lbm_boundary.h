@@ -39,11 +39,14 @@ struct BoxBoundaries {
 void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6],
                            const double body_force[3]);
 
-// Serial stand-in for the halo exchange: copy src of owned boundary layers
-// into the opposite ghost layers along each periodic dimension (dims with
-// periodic[d] true), all 19 populations, edges and corners included
-// (dimension by dimension: x, then y, then z).
-void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3]);
+// Serial stand-in for the halo exchange along the periodic dimensions (dims
+// with periodic[d] true), by the lattice's phase as HaloExchange does
+// (lbm_halo.h): phase 1 copies all 19 slots of the image cells into the ghost
+// cells (edges and corners by composition, x then y then z); phase 0 moves
+// what the sweep streamed into the ghost layer to the image cells (z, y, x)
+// and, with ghost_posts (the full halo's kAll: coupled runs), also fills the
+// ghost-post store.
+void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3], bool ghost_posts = false);
 
 // Mark ghost cells behind wall faces as kWall (so particle coupling and output
 // can tell them apart); call once after setting up the boundaries.

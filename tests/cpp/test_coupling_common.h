@@ -61,10 +61,10 @@ struct Sim {
   void step() {
     // FluidSolver's coupled step order: halo, phase 1 (owned nodes), second
     // halo, walls, phase 2
-    lbm::copy_periodic_ghosts(lat, periodic);
+    lbm::copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
     lbm::FluidContext ctx = context();
     cpl.update_geometry(ctx);
-    lbm::copy_periodic_ghosts(lat, periodic);
+    lbm::copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
     lbm::apply_face_boundaries(lat, faces, global_face, cp.force);
     cpl.before_collide(ctx);
     lbm::stream_collide(lat, cp, &diag);

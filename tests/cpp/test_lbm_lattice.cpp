@@ -88,7 +88,7 @@ TEST(LbmPeriodic, GhostsIncludingEdgesAndCornersMatchImages) {
         for (int z = 0; z < n[2]; ++z)
           for (int y = 0; y < n[1]; ++y)
             for (int x = 0; x < n[0]; ++x) L.set_post(i, L.cell(x, y, z), value(i, x, y, z));
-      copy_periodic_ghosts(L, per);
+      copy_periodic_ghosts(L, per, /*ghost_posts=*/true);
       int checked = 0;
       for (int z = -1; z <= n[2]; ++z)
         for (int y = -1; y <= n[1]; ++y)
