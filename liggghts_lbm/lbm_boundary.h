@@ -33,7 +33,8 @@ struct BoxBoundaries {
 
 // For every owned fluid node adjacent to a wall face of THIS block that lies
 // on the global box face (is_global_face[f] true), write the populations the
-// node will pull across that face into the ghost slots of src. Call after the
+// node will read across that face into their pull slots (lbm_lattice.h, in
+// either phase; precision as the lattice's). Call after the
 // halo exchange (it may read ghost cells along the wall). body_force is needed
 // by kNavierSlip to evaluate the near-wall velocity (may be nullptr).
 void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6],

@@ -32,10 +32,10 @@ class CouplingHook {
   virtual void update_geometry(FluidContext & /*context*/) {}
   // Phase 2, called every LBM step after the second halo exchange and the
   // box-face walls, before stream_collide: cut the links and write the
-  // bounce-back values into src (see lbm_lattice.h). Must not change owned
+  // bounce-back values into the pull slots (see lbm_lattice.h). Must not change owned
   // fluid populations nor the ghost copies of fluid nodes.
   virtual void before_collide(FluidContext &context) = 0;
-  // Called after stream_collide and the buffer swap.
+  // Called after stream_collide (which flips the lattice's phase).
   virtual void after_step(FluidContext & /*context*/) {}
 };
 

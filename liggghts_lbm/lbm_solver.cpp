@@ -27,12 +27,13 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
       lattice_(decomp.local_nodes[0], decomp.local_nodes[1], decomp.local_nodes[2], decomp.offset, 1.0,
                params.precision) {
   // Halo mode. The 5-population halo (HaloMode::kInward, ~4x less traffic)
-  // supplies every ghost value the pull kernel and the box-face walls read,
-  // except the Navier-slip fit on a block one node thick along the wall
-  // normal, whose second node is a ghost read with all 19 populations. The
+  // supplies every ghost value the in-place kernel and the box-face walls
+  // read, except the Navier-slip fit on a block one node thick along the wall
+  // normal, whose second node is a ghost read with all 19 post values. The
   // particle coupling (coupling_core.cpp) also needs full ghost cells: its
-  // refill of uncovered nodes sums all 19 populations (density, moments) of
-  // neighbour cells that may be ghosts. So: kInward for the pure fluid, the
+  // refill of uncovered nodes sums all 19 post values (density, moments) of
+  // neighbour cells that may be ghosts (in phase 0 from the ghost-post store,
+  // lbm_lattice.h). So: kInward for the pure fluid, the
   // full halo (kAll) for such thin Navier blocks (decided collectively) and
   // whenever a coupling hook is registered (hooks are added on all ranks by
   // the fixes); a coupled step exchanges it twice, the second time after the

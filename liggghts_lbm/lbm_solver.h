@@ -2,11 +2,11 @@
 // Owns the Lattice block, the collision parameters, the box-face boundaries,
 // the halo exchange and the list of coupling hooks, and runs one LBM step in
 // the order of lbm_lattice.h:
-//   halo exchange -> box-face walls -> stream_collide -> swap -> (every
-//   check_every steps) global checks; with coupling hooks:
+//   halo exchange -> box-face walls -> stream_collide (in place, flips the
+//   phase) -> (every check_every steps) global checks; with coupling hooks:
 //   halo exchange -> hooks' update_geometry (owned nodes only) -> second halo
 //   exchange -> box-face walls -> hooks' before_collide -> stream_collide
-//   -> swap -> hooks' after_step -> (every check_every steps) global checks.
+//   -> hooks' after_step -> (every check_every steps) global checks.
 // All collective calls are marked; every rank must make them together.
 #pragma once
 
