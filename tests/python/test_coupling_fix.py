@@ -62,7 +62,7 @@ NESTED_UNION = f"0 0 0 {R}  0.001 0 0 0.0015  -0.0005 0.0005 0 0.0017"
 
 
 def write_deck(tmp_path: Path, name: str, multisphere=False, body=None, couple="shrink 0 buoyancy yes",
-               run=4000, thermo=200, processors="* * *", post="") -> Path:
+               run=4000, thermo=200, processors="* * *", post="", fluid=FLUID) -> Path:
     if body is None:
         body = multisphere_body(NESTED_UNION, 3) if multisphere else sphere_body()
     # multisphere: the body is inserted at DEM step 1; run one step before the
@@ -70,7 +70,7 @@ def write_deck(tmp_path: Path, name: str, multisphere=False, body=None, couple="
     integrate = ("fix ms all multisphere allow_group_and_set yes\nrun 1" if multisphere
                  else "fix nve all nve/sphere")
     subs = dict(boundary="f f f", commcut="0.004", processors=processors, box="0 0.016 0 0.016 0 0.032",
-                skin="0.001", timestep="2.5e-5", g=str(G), body=body, fluid=FLUID, couple=couple,
+                skin="0.001", timestep="2.5e-5", g=str(G), body=body, fluid=fluid, couple=couple,
                 integrate=integrate, track="variable vz equal vz[1]\nvariable zz equal z[1]",
                 thermo_cols="v_zz v_vz", thermo=str(thermo), run=str(run))
     text = string.Template((DECKS / "settle.in").read_text()).substitute(subs) + post
@@ -193,8 +193,9 @@ def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run:
     return path
 
 
-@pytest.mark.parametrize("multisphere", [False, True], ids=["sphere", "multisphere"])
-def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path, multisphere):
+@pytest.mark.parametrize("multisphere,precision", [(False, "double"), (True, "double"), (False, "single")],
+                         ids=["sphere", "multisphere", "sphere_single_precision"])
+def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path, multisphere, precision):
     # the body sits on the centre of the box: it straddles the x split (2 ranks)
     # and the x and y splits (4 ranks).
     restart = None
@@ -213,7 +214,8 @@ def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path
         d = tmp_path / f"np{np_}"
         d.mkdir()
         deck = (restart_deck(d, "deck.in", restart, procs, run=1000, thermo=250) if multisphere else
-                write_deck(d, "deck.in", run=1000, thermo=250, processors=procs))
+                write_deck(d, "deck.in", run=1000, thermo=250, processors=procs,
+                           fluid=FLUID + ("" if precision == "double" else f" precision {precision}")))
         res[np_] = run_thermo(liggghts_lbm, deck, np_)
     # Refill acts on owned nodes only and a second halo exchange copies the
     # refilled values into the ghost layers, so 2 and 4 ranks agree with 1 rank
