@@ -55,14 +55,19 @@ CASES = {
 }
 
 
-def settle(exe, tmp_path, c, every=10):
+# terminal speeds of the two-grid double-precision solver before in-place streaming (docs/coupling.md):
+# both storage precisions of the in-place solver must stay within 0.5 % of them
+TWO_GRID_U_SIM = {"Re10": 0.02420, "Re100": 0.03095}
+
+
+def settle(exe, tmp_path, c, every=10, precision="double"):
     W, H, d = c["W"], c["H"], c["d"]
     subs = dict(boundary="f f f", commcut=str(2 * d), processors="* * *", box=f"0 {W} 0 {W} 0 {H}",
                 skin=str(d / 4), timestep=str(c["dt_lbm"] / every), g="9.81",
                 body=(f"create_atoms 1 single {W/2 + 0.1*c['dx']} {W/2 + 0.2*c['dx']} {c['z0']} units box\n"
                       f"set atom 1 diameter {d} density {c['rho_p']}"),
                 fluid=(f"dx {c['dx']} nu {c['nu']} rho 1000 dt_lbm {c['dt_lbm']} boundary x noslip "
-                       "boundary y noslip boundary z noslip"),
+                       f"boundary y noslip boundary z noslip precision {precision}"),
                 couple="shrink 0 buoyancy yes", integrate="fix nve all nve/sphere",
                 track="variable vz equal vz[1]\nvariable zz equal z[1]", thermo_cols="v_zz v_vz",
                 thermo=str(50 * every), run=str(c["steps"] * every))
@@ -71,10 +76,11 @@ def settle(exe, tmp_path, c, every=10):
     return run_thermo(exe, deck, timeout=4 * 3600)
 
 
+@pytest.mark.parametrize("precision", ["double", "single"])
 @pytest.mark.parametrize("case", ["Re10", "Re100"], ids=["Re_10", "Re_100"])
-def test_terminal_velocity_matches_schiller_naumann(liggghts_lbm, tmp_path, case):
+def test_terminal_velocity_matches_schiller_naumann(liggghts_lbm, tmp_path, case, precision):
     c = CASES[case]
-    t = settle(liggghts_lbm, tmp_path, c)
+    t = settle(liggghts_lbm, tmp_path, c, precision=precision)
     n = len(t)
     # terminal speed: slope of z(t) over the last quarter (the instantaneous
     # velocity carries the node-conversion impulses)
@@ -88,3 +94,4 @@ def test_terminal_velocity_matches_schiller_naumann(liggghts_lbm, tmp_path, case
     # levelled off: third and fourth quarter within 2 %
     assert settling_speed(t, 0.5, 0.75) == pytest.approx(u_sim, rel=0.02)
     assert abs(err) < 0.05
+    assert u_sim == pytest.approx(TWO_GRID_U_SIM[case], rel=0.005)
