@@ -64,7 +64,6 @@ struct KernelConsts {
 template <class R>
 struct alignas(64) RowBuffers {
   alignas(64) R drho[kChunk];
-  alignas(64) R rho[kChunk];
   alignas(64) R ux[kChunk];
   alignas(64) R uy[kChunk];
   alignas(64) R uz[kChunk];
@@ -252,7 +251,6 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
   const T *__restrict s15 = s[15], *__restrict s16 = s[16], *__restrict s17 = s[17];
   const T *__restrict s18 = s[18];
   R *__restrict bdr = b.drho;
-  R *__restrict brho = b.rho;
   R *__restrict bux = b.ux;
   R *__restrict buy = b.uy;
   R *__restrict buz = b.uz;
@@ -268,7 +266,6 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
                      R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
     const NodeState<R> st = node_moments<R, LES, FORCE, BULK>(g, k);
     bdr[x] = st.drho;
-    brho[x] = st.rho;
     bux[x] = st.ux;
     buy[x] = st.uy;
     buz[x] = st.uz;
@@ -293,7 +290,6 @@ inline void pass_rest(const T *const *s, T *const *d, int n, const RowBuffers<R>
   const T *__restrict s0 = s[0];
   T *__restrict d0 = d[0];
   const R *__restrict drho = b.drho;
-  const R *__restrict rho = b.rho;
   const R *__restrict usq = b.usq;
   const R *__restrict uf = b.uf;
   const R *__restrict bomp = b.omp;
@@ -302,7 +298,7 @@ inline void pass_rest(const T *const *s, T *const *d, int n, const RowBuffers<R>
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
     const R op = LES ? bomp[x] : om_c;
-    d0[x] = T(collide_rest<R, FORCE, BULK>(R(s0[x]), drho[x], rho[x], usq[x], FORCE ? uf[x] : R(0), op,
+    d0[x] = T(collide_rest<R, FORCE, BULK>(R(s0[x]), drho[x], R(1) + drho[x], usq[x], FORCE ? uf[x] : R(0), op,
                                            BULK ? bbulk[x] : R(0)));
   }
 }
@@ -317,7 +313,6 @@ inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers<R>
   T *__restrict di = d[I];
   T *__restrict dO = d[O];
   const R *__restrict drho = b.drho;
-  const R *__restrict rho = b.rho;
   const R *__restrict ux = b.ux;
   const R *__restrict uy = b.uy;
   const R *__restrict uz = b.uz;
@@ -331,7 +326,7 @@ inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers<R>
   for (int x = 0; x < n; ++x) {
     NodeState<R> st;
     st.drho = drho[x];
-    st.rho = rho[x];
+    st.rho = R(1) + drho[x];
     st.ux = ux[x];
     st.uy = uy[x];
     st.uz = uz[x];
@@ -385,7 +380,6 @@ inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &
   T *__restrict d18 = dp[18];
   T *const d[kQ] = {d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16, d17, d18};
   R *__restrict bdr = b.drho;
-  R *__restrict brho = b.rho;
   R *__restrict bux = b.ux;
   R *__restrict buy = b.uy;
   R *__restrict buz = b.uz;
@@ -402,7 +396,7 @@ inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &
     NodeState<R> st;
     if constexpr (FROM_BUFFERS) {
       st.drho = bdr[x];
-      st.rho = brho[x];
+      st.rho = R(1) + bdr[x];  // as node_moments: rho = 1 + drho
       st.ux = bux[x];
       st.uy = buy[x];
       st.uz = buz[x];

@@ -346,11 +346,12 @@ void HaloExchange::exchange_ghost_posts(Lattice &lattice) {
       for (int z = lo[2]; z <= hi[2]; ++z)
         for (int y = lo[1]; y <= hi[1]; ++y)
           for (int x = lo[0]; x <= hi[0]; ++x) {
-            const std::size_t c = lattice.cell(x, y, z);
-            if (lattice.in_ghost_layer(c)) {
-              const double *g = lattice.ghost_post_slot(c);
+            const int xyz[3] = {x, y, z};
+            if (lattice.in_ghost_layer(xyz)) {
+              const double *g = lattice.ghost_post_slot(xyz);
               for (int j = 0; j < kQ; ++j) buf[p++] = g[j];
             } else {
+              const std::size_t c = lattice.cell(x, y, z);
               for (int j = 0; j < kQ; ++j) buf[p++] = lattice.post(j, c);
             }
           }
@@ -361,7 +362,8 @@ void HaloExchange::exchange_ghost_posts(Lattice &lattice) {
       for (int z = lo[2]; z <= hi[2]; ++z)
         for (int y = lo[1]; y <= hi[1]; ++y)
           for (int x = lo[0]; x <= hi[0]; ++x) {
-            double *g = lattice.ghost_post_slot(lattice.cell(x, y, z));
+            const int xyz[3] = {x, y, z};
+            double *g = lattice.ghost_post_slot(xyz);
             for (int j = 0; j < kQ; ++j) g[j] = buf[p++];
           }
     };

@@ -57,11 +57,15 @@ std::size_t Lattice::ghost_slab_offset(const int x[3]) const {
   return slab_base_[2 * d + side] + static_cast<std::size_t>(x[b] + 1) * pa + static_cast<std::size_t>(x[a] + 1);
 }
 
-double *Lattice::ghost_post_slot(std::size_t c) {
+double *Lattice::ghost_post_slot(const int x[3]) {
   if (ghost_posts_.empty()) ghost_posts_.assign((slab_base_[5] + slab_base_[5] - slab_base_[4]) * kQ, 0.0);
+  return ghost_posts_.data() + ghost_slab_offset(x) * kQ;
+}
+
+double *Lattice::ghost_post_slot(std::size_t c) {
   int x[3];
   coords(c, x);
-  return ghost_posts_.data() + ghost_slab_offset(x) * kQ;
+  return ghost_post_slot(x);
 }
 
 const double *Lattice::ghost_post(std::size_t c) const {

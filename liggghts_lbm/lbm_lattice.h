@@ -98,10 +98,13 @@ class Lattice {
     xyz[1] = static_cast<int>((c / sx) % sy) - 1;
     xyz[2] = static_cast<int>(c / (sx * sy)) - 1;
   }
+  bool in_ghost_layer(const int x[3]) const {
+    return x[0] < 0 || x[1] < 0 || x[2] < 0 || x[0] >= nx_ || x[1] >= ny_ || x[2] >= nz_;
+  }
   bool in_ghost_layer(std::size_t c) const {
     int x[3];
     coords(c, x);
-    return x[0] < 0 || x[1] < 0 || x[2] < 0 || x[0] >= nx_ || x[1] >= ny_ || x[2] >= nz_;
+    return in_ghost_layer(x);
   }
   // Signed offset in cells of the neighbour in direction i: cell(x+c_i) - cell(x).
   std::ptrdiff_t neighbour_offset(int i) const { return neighbour_offset_[i]; }
@@ -200,9 +203,9 @@ class Lattice {
   // ghost cell lives in the slab of the highest dimension in which it is a
   // ghost (the dimension whose halo pass delivered it last).
   double *ghost_post_slot(std::size_t c);
+  double *ghost_post_slot(const int x[3]);  // the same, by local coordinates
   const double *ghost_post(std::size_t c) const;
   void set_ghost_posts_valid(bool v) { ghost_posts_valid_ = v; }
-  bool ghost_posts_valid() const { return ghost_posts_valid_; }
 
  private:
   std::size_t ghost_slab_offset(const int x[3]) const;

@@ -129,4 +129,29 @@ inline double square_duct_velocity(double G, double H, double nu, double Y, doub
   return u;
 }
 
+// The 16^2 square duct (TRT 3/16, tau 0.8, G = 1e-5, no-slip on y and z) run
+// to steady state (at most max_steps): L2 relative error of u_x against the
+// series with `terms` terms.
+inline double square_duct_error(Precision prec, int max_steps, int terms) {
+  const int H = 16;
+  CollisionParams p;
+  p.tau = 0.8;
+  const double nu = (p.tau - 0.5) / 3.0, G = 1e-5;
+  p.force[0] = G;
+  BoxBoundaries f;
+  for (int k = 2; k < 6; ++k) f.face[k].type = FaceType::kNoSlip;
+  Sim s(1, H, H, f, p, prec);
+  s.run_to_steady(1, 0, 1e-12, max_steps);
+  double e2 = 0, r2 = 0;
+  for (int z = 0; z < H; ++z)
+    for (int y = 0; y < H; ++y) {
+      const double ref = square_duct_velocity(G, H, nu, (y + 0.5) / H, (z + 0.5) / H, terms);
+      double rho, u[3];
+      s.lat.moments(s.lat.cell(0, y, z), p.force, rho, u);
+      e2 += (u[0] - ref) * (u[0] - ref);
+      r2 += ref * ref;
+    }
+  return std::sqrt(e2 / r2);
+}
+
 }  // namespace lbm_test

@@ -191,25 +191,7 @@ TEST(LbmWalls, SquareDuctMatchesSeriesSolution) {
   // Series solution (e.g. White, Viscous Fluid Flow) for the square duct
   // [0,H]^2: u = sum_{m,n odd} 16 G H^2 / (nu pi^4 m n (m^2 + n^2)) sin(m pi y/H) sin(n pi z/H).
   const int H = 16;
-  CollisionParams p;
-  p.tau = 0.8;
-  const double nu = (p.tau - 0.5) / 3.0, G = 1e-5;
-  p.force[0] = G;
-  BoxBoundaries f;
-  for (int k = 2; k < 6; ++k) f.face[k].type = FaceType::kNoSlip;
-  Sim s(1, H, H, f, p);
-  s.run_to_steady(1, 0, 1e-12, 200000);
-  double e2 = 0, r2 = 0;
-  for (int z = 0; z < H; ++z)
-    for (int y = 0; y < H; ++y) {
-      const double Y = (y + 0.5) / H, Z = (z + 0.5) / H;
-      const double ref = square_duct_velocity(G, H, nu, Y, Z);
-      double rho, u[3];
-      s.lat.moments(s.lat.cell(0, y, z), p.force, rho, u);
-      e2 += (u[0] - ref) * (u[0] - ref);
-      r2 += ref * ref;
-    }
-  const double e = std::sqrt(e2 / r2);
+  const double e = square_duct_error(test_precision(), 200000, 200);
   std::printf("[ edges ] square duct H=%d TRT 3/16: L2 rel vs series %.3e\n", H, e);
   EXPECT_LT(e, 5e-3);
 }

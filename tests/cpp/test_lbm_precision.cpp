@@ -76,28 +76,7 @@ double taylor_green_error(Precision prec) {
   return std::fabs(rate / (nu * 2.0 * k * k) - 1.0);
 }
 
-double duct_error(Precision prec) {
-  const int H = 16;
-  CollisionParams p;
-  p.tau = 0.8;
-  const double nu = (p.tau - 0.5) / 3.0, G = 1e-5;
-  p.force[0] = G;
-  BoxBoundaries f;
-  for (int k = 2; k < 6; ++k) f.face[k].type = FaceType::kNoSlip;
-  Sim s(1, H, H, f, p, prec);
-  s.run_to_steady(1, 0, 1e-12, 100000);
-  double e2 = 0, r2 = 0;
-  for (int z = 0; z < H; ++z)
-    for (int y = 0; y < H; ++y) {
-      const double Y = (y + 0.5) / H, Z = (z + 0.5) / H;
-      const double ref = square_duct_velocity(G, H, nu, Y, Z, 120);
-      double rho, u[3];
-      s.lat.moments(s.lat.cell(0, y, z), p.force, rho, u);
-      e2 += (u[0] - ref) * (u[0] - ref);
-      r2 += ref * ref;
-    }
-  return std::sqrt(e2 / r2);
-}
+double duct_error(Precision prec) { return square_duct_error(prec, 100000, 120); }
 
 // Sound attenuation with bulk viscosity: decay rate of a standing wave
 // against k^2/2 (4/3 nu + nu_b) (Dellar 2001).
