@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 #include <utility>
 
 #include "lbm_d3q19.h"
+#include "lbm_prefetch.h"
 
 #if defined(__AVX__)
 #include <immintrin.h>
@@ -114,10 +116,148 @@ void ParticleCoupling::reset() {
   owner_.clear();
   owner_prev_.clear();
   owner_inst_.clear();
-  solid_.clear();
-  solid_prev_.clear();
+  cache_.clear();
+  dirty_.clear();
   cells_ = 0;
   geometry_done_ = false;
+}
+
+namespace {
+// Box [lo, hi] (global node index space) of a set of spheres; empty when none.
+void sphere_box(const Sphere *s, std::size_t n, double box[6]) {
+  for (int d = 0; d < 3; ++d) {
+    box[d] = INFINITY;
+    box[3 + d] = -INFINITY;
+  }
+  for (std::size_t k = 0; k < n; ++k)
+    for (int d = 0; d < 3; ++d) {
+      box[d] = std::min(box[d], s[k].centre[d] - s[k].radius);
+      box[3 + d] = std::max(box[3 + d], s[k].centre[d] + s[k].radius);
+    }
+}
+// Do box a grown by `grow` and box b meet (periodic dimensions: any image of b)?
+bool boxes_meet(const double a[6], const double b[6], double grow, const bool periodic[3], const double length[3]) {
+  for (int d = 0; d < 3; ++d) {
+    if (!(a[d] <= a[3 + d]) || !(b[d] <= b[3 + d])) return false;  // an empty box meets nothing
+    const double lo = a[d] - grow, hi = a[3 + d] + grow;
+    bool meet = false;
+    const int kmax = periodic[d] ? 1 : 0;
+    for (int k = -kmax; k <= kmax && !meet; ++k) {
+      const double sh = k * length[d];
+      meet = b[d] + sh <= hi && b[3 + d] + sh >= lo;
+    }
+    if (!meet) return false;
+  }
+  return true;
+}
+}  // namespace
+
+void ParticleCoupling::select_bodies(const FluidContext &ctx) {
+  const int nb = static_cast<int>(bodies_.size());
+  if (static_cast<int>(cache_.size()) < nb) cache_.resize(nb);
+  const int nc = static_cast<int>(cache_.size());  // bodies that left keep their entry until released
+  double length[3];
+  for (int d = 0; d < 3; ++d)
+    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+
+  // the current spheres of each body (visible ones, in the order of spheres_)
+  std::vector<int> first(nc + 1, 0);
+  auto visible = [&](const Sphere &sp) { return sp.radius > 0.0 && sp.body >= 0 && sp.body < nb; };
+  for (const Sphere &sp : spheres_)
+    if (visible(sp)) ++first[sp.body + 1];
+  for (int b = 0; b < nc; ++b) first[b + 1] += first[b];
+  std::vector<int> order(first[nc]);
+  {
+    std::vector<int> fill(first.begin(), first.end() - 1);
+    for (int k = 0; k < static_cast<int>(spheres_.size()); ++k)
+      if (visible(spheres_[k])) order[fill[spheres_[k].body]++] = k;
+  }
+
+  const double tol = options_.cache_tolerance;
+  std::vector<Sphere> cur;
+  std::vector<double> old_box;  // 6 per moved body that was built
+  std::vector<int> moved_list;
+  stats_.bodies_moved = 0;
+  for (int b = 0; b < nc; ++b) {
+    BodyCache &bc = cache_[b];
+    bc.dirty = false;
+    const int n = first[b + 1] - first[b];
+    bool moved = !(tol > 0.0) || !bc.built || n != static_cast<int>(bc.view.size());
+    if (!moved) {
+      // sphere by sphere against the view (both by id), minimum image in periodic dimensions
+      cur.clear();
+      for (int k = first[b]; k < first[b + 1]; ++k) cur.push_back(spheres_[order[k]]);
+      std::stable_sort(cur.begin(), cur.end(), [](const Sphere &a, const Sphere &c) { return a.id < c.id; });
+      const double tol2 = tol * tol;
+      for (int k = 0; k < n && !moved; ++k) {
+        const Sphere &a = cur[k], &v = bc.view[k];
+        double d2 = 0.0;
+        for (int d = 0; d < 3; ++d) {
+          double dd = a.centre[d] - v.centre[d];
+          if (ctx.periodic[d]) dd -= length[d] * std::round(dd / length[d]);
+          d2 += dd * dd;
+        }
+        moved = a.id != v.id || a.radius != v.radius || d2 > tol2;
+      }
+      // LIGGGHTS wraps a body's xcm into the box (its spheres follow, at the
+      // minimum image next to it): move the view to the current image, so that
+      // a rebuild from the view measures its lever arms from the current xcm
+      if (!moved) {
+        double shift[3] = {0.0, 0.0, 0.0};
+        bool any = false;
+        for (int d = 0; d < 3; ++d)
+          if (ctx.periodic[d]) {
+            shift[d] = length[d] * std::round((cur[0].centre[d] - bc.view[0].centre[d]) / length[d]);
+            any = any || shift[d] != 0.0;
+          }
+        if (any) {
+          for (Sphere &v : bc.view)
+            for (int d = 0; d < 3; ++d) v.centre[d] += shift[d];
+          for (int d = 0; d < 3; ++d) {
+            bc.box[d] += shift[d];
+            bc.box[3 + d] += shift[d];
+          }
+        }
+      }
+    }
+    bc.moved = moved;
+    if (!moved) continue;
+    ++stats_.bodies_moved;
+    bc.dirty = true;
+    moved_list.push_back(b);
+    old_box.insert(old_box.end(), bc.box, bc.box + 6);
+    bc.built = false;
+    bc.view.clear();
+    for (int k = first[b]; k < first[b + 1]; ++k) bc.view.push_back(spheres_[order[k]]);
+    std::stable_sort(bc.view.begin(), bc.view.end(), [](const Sphere &a, const Sphere &c) { return a.id < c.id; });
+    sphere_box(bc.view.data(), bc.view.size(), bc.box);
+  }
+  // Neighbours of moved bodies: a link of body B reads the types and flags of
+  // nodes up to two nodes from B's solid nodes; the nodes a moved body M
+  // changes lie in M's old and new boxes.
+  if (tol > 0.0 && !moved_list.empty()) {
+    for (int b = 0; b < nc; ++b) {
+      BodyCache &bc = cache_[b];
+      if (bc.dirty || bc.view.empty()) continue;
+      for (std::size_t m = 0; m < moved_list.size() && !bc.dirty; ++m) {
+        const BodyCache &mc = cache_[moved_list[m]];
+        bc.dirty = boxes_meet(bc.box, mc.box, 2.0 + 1e-9, ctx.periodic, length) ||
+                   boxes_meet(bc.box, &old_box[6 * m], 2.0 + 1e-9, ctx.periodic, length);
+      }
+    }
+  }
+  // the spheres to flag: moved bodies as they are now (in the order of
+  // spheres_, as the uncached algorithm), the other rebuilt ones at their view
+  dirty_.clear();
+  view_.clear();
+  for (const Sphere &sp : spheres_)
+    if (visible(sp) && cache_[sp.body].moved) view_.push_back(sp);
+  for (int b = 0; b < nc; ++b) {
+    if (!cache_[b].dirty) continue;
+    dirty_.push_back(b);
+    if (!cache_[b].moved) view_.insert(view_.end(), cache_[b].view.begin(), cache_[b].view.end());
+  }
+  stats_.bodies_rebuilt = static_cast<long long>(dirty_.size());
 }
 
 void ParticleCoupling::build_instances(const FluidContext &ctx) {
@@ -129,8 +269,8 @@ void ParticleCoupling::build_instances(const FluidContext &ctx) {
 
   inst_.clear();
   std::vector<Instance> tmp;
-  tmp.reserve(spheres_.size());
-  for (const Sphere &s : spheres_) {
+  tmp.reserve(view_.size());
+  for (const Sphere &s : view_) {
     if (!(s.radius > 0.0) || s.body < 0 || s.body >= static_cast<int>(bodies_.size())) continue;
     // Per dimension, the image shifts whose interval [c - R, c + R] meets the
     // padded block [off - 1, off + n].
@@ -162,7 +302,7 @@ void ParticleCoupling::build_instances(const FluidContext &ctx) {
         }
   }
   // Counting sort by body so that each body's spheres form one range.
-  const int nb = static_cast<int>(bodies_.size());
+  const int nb = static_cast<int>(cache_.size());
   body_first_.assign(nb + 1, 0);
   for (const Instance &in : tmp) ++body_first_[in.body + 1];
   for (int b = 0; b < nb; ++b) body_first_[b + 1] += body_first_[b];
@@ -188,18 +328,22 @@ void ParticleCoupling::flag(FluidContext &ctx) {
   const std::size_t sy = lat.stride_y(), sz = lat.stride_z();
   const std::uint8_t *type = lat.node_type();
 
-  std::swap(owner_, owner_prev_);
-  std::swap(solid_, solid_prev_);
-  // owner_ holds the flags of two steps ago for the cells in solid_: clear them.
-  for (const SolidCell &s : solid_) owner_[s.c] = -1;
-  solid_.clear();
+  // Release the cells of the rebuilt bodies (owner_prev_ keeps them: the
+  // previous step's flags, for the cover/uncover decisions below).
+  for (const int b : dirty_) {
+    BodyCache &bc = cache_[b];
+    std::swap(bc.cells, bc.cells_prev);
+    bc.cells.clear();
+    bc.owned_cells = 0;
+    for (const SolidCell &c : bc.cells_prev) owner_[c.c] = -1;
+  }
   covered_.clear();
 
-  // Bounding box of each body's spheres (local coordinates, clipped to the
-  // padded block; empty: lo > hi).
-  const int nb = static_cast<int>(bodies_.size());
-  body_box_.assign(6 * static_cast<std::size_t>(nb), 0);
-  for (int b = 0; b < nb; ++b) {
+  // Bounding box of each rebuilt body's spheres (local coordinates, clipped
+  // to the padded block; empty: lo > hi).
+  const int nb = static_cast<int>(cache_.size());
+  body_box_.resize(6 * static_cast<std::size_t>(nb));
+  for (const int b : dirty_) {
     int *box = &body_box_[6 * static_cast<std::size_t>(b)];
     for (int d = 0; d < 3; ++d) {
       box[d] = n_[d] + 1;
@@ -217,25 +361,26 @@ void ParticleCoupling::flag(FluidContext &ctx) {
   // the caches since the last step) and the rows are short: fetch the next
   // body's rows while this body's spheres are swept.
   auto prefetch_body = [&](int b) {
-    if (b >= nb) return;
     const int *box = &body_box_[6 * static_cast<std::size_t>(b)];
     for (int z = box[2]; z <= box[5]; ++z)
       for (int y = box[1]; y <= box[4]; ++y) {
         const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
         for (const int x : {box[0], box[3]}) {
           const std::size_t c = row + static_cast<std::ptrdiff_t>(x);
-          __builtin_prefetch(type + c);
-          __builtin_prefetch(owner_.data() + c);
-          __builtin_prefetch(owner_prev_.data() + c);
-          __builtin_prefetch(owner_inst_.data() + c, 1);
+          prefetch_read(type + c);
+          prefetch_read(owner_.data() + c);
+          prefetch_read(owner_prev_.data() + c);
+          prefetch_write(owner_inst_.data() + c);
         }
       }
   };
 
-  prefetch_body(0);
-  for (int b = 0; b < nb; ++b) {
+  if (!dirty_.empty()) prefetch_body(dirty_[0]);
+  for (std::size_t db = 0; db < dirty_.size(); ++db) {
+    const int b = dirty_[db];
     if (body_first_[b] == body_last_[b]) continue;
-    prefetch_body(b + 1);
+    if (db + 1 < dirty_.size()) prefetch_body(dirty_[db + 1]);
+    BodyCache &bc = cache_[b];
     for (int k = body_first_[b]; k < body_last_[b]; ++k) {
       const Instance &in = inst_[k];
       int lo[3], hi[3];
@@ -258,7 +403,7 @@ void ParticleCoupling::flag(FluidContext &ctx) {
             const double dx = x - in.centre[0];
             if (dx * dx + dy * dy + dz * dz >= in.r2) continue;
             const std::size_t c = row + static_cast<std::ptrdiff_t>(x);
-            if (owner_[c] >= 0) continue;  // already claimed (first body wins)
+            if (owner_[c] >= 0) continue;  // already claimed (first body wins; cached bodies keep theirs)
             const std::uint8_t t = type[c];
             const bool own = yz_owned && x >= 0 && x < n_[0];
             if (own) {
@@ -268,9 +413,10 @@ void ParticleCoupling::flag(FluidContext &ctx) {
             }
             owner_[c] = in.body;
             owner_inst_[c] = k;
-            solid_.push_back({c, x, y, z, in.body});
-            // covered (fluid -> solid) owned nodes for refill(), in the order of solid_
-            if (own && owner_prev_[c] < 0) covered_.push_back(solid_.back());
+            bc.cells.push_back({c, x, y, z, in.body});
+            bc.owned_cells += own;
+            // covered (fluid -> solid) owned nodes for refill(), in flag order
+            if (own && owner_prev_[c] < 0) covered_.push_back(bc.cells.back());
           }
         }
       }
@@ -301,7 +447,7 @@ void ParticleCoupling::refill(FluidContext &ctx) {
   constexpr std::size_t kAhead = 4;
   for (std::size_t n = 0; n < covered_.size(); ++n) {
     if (n + kAhead < covered_.size())
-      for (int i = 0; i < kQ; ++i) __builtin_prefetch(lat.slot_address(lat.post_index(i, covered_[n + kAhead].c)));
+      for (int i = 0; i < kQ; ++i) prefetch_read(lat.slot_address(lat.post_index(i, covered_[n + kAhead].c)));
     const SolidCell &s = covered_[n];
     double m = 0.0, j[3] = {0.0, 0.0, 0.0};
     for (int i = 0; i < kQ; ++i) {
@@ -336,9 +482,11 @@ void ParticleCoupling::refill(FluidContext &ctx) {
     const std::uint8_t t = lat.node_type(c);
     return t == kFluid || t == kGhost;
   };
-  for (const SolidCell &s : solid_prev_) {
-    if (owner_[s.c] >= 0) continue;
-    if (!owned(n_, s.x, s.y, s.z)) continue;
+  uncovered_.clear();
+  for (const int db : dirty_)
+    for (const SolidCell &s : cache_[db].cells_prev)
+      if (owner_[s.c] < 0 && owned(n_, s.x, s.y, s.z)) uncovered_.push_back(s);
+  for (const SolidCell &s : uncovered_) {
     const int b = owner_prev_[s.c];
     lat.node_type(s.c) = kFluid;
 
@@ -407,11 +555,56 @@ void ParticleCoupling::refill(FluidContext &ctx) {
 
 void ParticleCoupling::links(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
+  std::ptrdiff_t nbr[kQ];
+  for (int i = 0; i < kQ; ++i) nbr[i] = lat.neighbour_offset(i);
+  // The node types around the solid cells are cold (see flag()): fetch the
+  // next rebuilt body's rows (its box grown by one node) while this body is linked.
+  const std::uint8_t *type = lat.node_type();
+  const std::size_t sy = lat.stride_y(), sz = lat.stride_z();
+  auto prefetch_types = [&](int b) {
+    const int *box = &body_box_[6 * static_cast<std::size_t>(b)];
+    const int x0 = std::max(-1, box[0] - 1), x1 = std::min(n_[0], box[3] + 1);
+    for (int z = std::max(-1, box[2] - 1); z <= std::min(n_[2], box[5] + 1); ++z)
+      for (int y = std::max(-1, box[1] - 1); y <= std::min(n_[1], box[4] + 1); ++y) {
+        const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
+        prefetch_read(type + row + static_cast<std::ptrdiff_t>(x0));
+        prefetch_read(type + row + static_cast<std::ptrdiff_t>(x1));
+      }
+  };
+  std::size_t next_dirty = 0;
+  long long nlinks = 0;
+  double geometry_seconds = 0.0;
+  const int nc = static_cast<int>(cache_.size());
+  for (int b = 0; b < nc; ++b) {
+    BodyCache &bc = cache_[b];
+    if (bc.dirty) {
+      while (next_dirty < dirty_.size() && dirty_[next_dirty] <= b) ++next_dirty;
+      if (next_dirty < dirty_.size()) prefetch_types(dirty_[next_dirty]);
+      const auto tg0 = Clock::now();
+      link_geometry(ctx, b);
+      geometry_seconds += seconds_since(tg0);
+      bc.built = true;
+    }
+    if (bc.links.empty()) continue;
+    link_populations(ctx, b, nbr);
+    nlinks += static_cast<long long>(bc.links.size());
+  }
+  timing_.link_geometry += geometry_seconds;
+  stats_.links += nlinks;
+}
+
+// Links of body b (rebuilt this step): every link from an owned fluid node to
+// one of b's solid cells, with its exact q and lever arm.
+void ParticleCoupling::link_geometry(FluidContext &ctx, int b) {
+  Lattice &lat = ctx.lattice;
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
   const bool interp = options_.interpolated;
   const std::uint8_t *type = lat.node_type();
   std::ptrdiff_t nbr[kQ];
   for (int i = 0; i < kQ; ++i) nbr[i] = lat.neighbour_offset(i);
+  BodyCache &bc = cache_[b];
+  bc.links.clear();
+  const Body &bd = bodies_[b];
 
   // Candidate spheres of the current solid cell, SoA for the branch-free ray
   // loop, padded to a multiple of kEntryLanes with spheres that are never
@@ -420,37 +613,8 @@ void ParticleCoupling::links(FluidContext &ctx) {
   static_assert(kMaxCand % kEntryLanes == 0, "padding must fit");
   int cand[kMaxCand];
   alignas(64) double ccx[kMaxCand], ccy[kMaxCand], ccz[kMaxCand], crr[kMaxCand], ct[kMaxCand];
-  // The links are processed in batches: the geometry of a batch prefetches
-  // the populations its links will touch, the population pass then finds them
-  // in cache. A batch stays in L1/L2 (instead of a whole step's link records
-  // streamed through memory) and the prefetches overlap the geometry work.
-  constexpr std::size_t kBatch = 256;
-  links_.resize(kBatch + kQ);  // a batch ends after the solid cell that fills it
-  std::size_t nbatch = 0;
-  long long nlinks = 0;
-  double geometry_seconds = 0.0;
-  // The node types around the solid cells are cold (see flag()): fetch the
-  // next body's rows (its box grown by one node) while this body is linked.
-  const int nb = static_cast<int>(bodies_.size());
-  const std::size_t sy = lat.stride_y(), sz = lat.stride_z();
-  auto prefetch_types = [&](int b) {
-    if (b >= nb) return;
-    const int *box = &body_box_[6 * static_cast<std::size_t>(b)];
-    const int x0 = std::max(-1, box[0] - 1), x1 = std::min(n_[0], box[3] + 1);
-    for (int z = std::max(-1, box[2] - 1); z <= std::min(n_[2], box[5] + 1); ++z)
-      for (int y = std::max(-1, box[1] - 1); y <= std::min(n_[1], box[4] + 1); ++y) {
-        const std::size_t row = static_cast<std::size_t>(z + 1) * sz + static_cast<std::size_t>(y + 1) * sy + 1;
-        __builtin_prefetch(type + row + static_cast<std::ptrdiff_t>(x0));
-        __builtin_prefetch(type + row + static_cast<std::ptrdiff_t>(x1));
-      }
-  };
-  int current_body = -1;
-  auto tg0 = Clock::now();
-  for (const SolidCell &s : solid_) {
-    if (s.body != current_body) {
-      current_body = s.body;
-      prefetch_types(current_body + 1);
-    }
+  const int first = body_first_[b], last = body_last_[b];
+  for (const SolidCell &s : bc.cells) {
     // Link directions: fluid node s.c + c_i (owned, kFluid) pulls direction i
     // from the solid node s.c. Owned particle-solid cells are kSolid after
     // refill(), so the type alone decides.
@@ -464,8 +628,6 @@ void ParticleCoupling::links(FluidContext &ctx) {
     }
     if (nd == 0) continue;
 
-    const int b = s.body;
-    const int first = body_first_[b], last = body_last_[b];
     int ncand = 0;
     {
       const double sx = s.x, sy = s.y, sz = s.z;
@@ -524,103 +686,145 @@ void ParticleCoupling::links(FluidContext &ctx) {
         q = 0.5;
       }
       if (!interp) q = 0.5;
-      // the populations the population pass will read and write
-      __builtin_prefetch(lat.slot_address(lat.post_index(ib, cf)));
-      __builtin_prefetch(lat.slot_address(lat.pull_index(i, cf)), 1);
-      // the second value of the interpolation (address selected without a branch: q < 1/2 is unpredictable)
-      __builtin_prefetch(lat.slot_address(q < 0.5 ? lat.post_index(ib, cf + nbr[i]) : lat.post_index(i, cf)));
-      // written in place: a local record copied in afterwards stalls on store forwarding
       const Instance &in = inst_[hit];
-      const Body &bd = bodies_[b];
-      LinkRec &rec = links_[nbatch++];
+      bc.links.emplace_back();
+      LinkCache &rec = bc.links.back();
       rec.cf = cf;
-      rec.cs = s.c;
       rec.q = q;
       for (int k = 0; k < 3; ++k) {
         const double xb = p[k] + q * d[k] + off[k] - in.shift[k];  // wall point, body frame
         rec.r[k] = xb - bd.xcm[k];
       }
-      rec.body = b;
       rec.i = i;
-    }
-    if (nbatch >= kBatch) {
-      const auto tp0 = Clock::now();
-      geometry_seconds += std::chrono::duration<double>(tp0 - tg0).count();
-      link_populations(ctx, nbr, nbatch);
-      nlinks += static_cast<long long>(nbatch);
-      nbatch = 0;
-      tg0 = Clock::now();
+      rec.second = 0;
+      if (q < 0.5) {
+        // kFluid: owned fluid (owned particle-solid cells are kSolid); ghost
+        // cells keep kGhost, so their particle flag decides
+        const std::size_t cff = cf + nbr[i];
+        const std::uint8_t t2 = type[cff];
+        rec.second = t2 == kFluid || (t2 == kGhost && owner_[cff] < 0);
+      }
     }
   }
-  geometry_seconds += seconds_since(tg0);
-  link_populations(ctx, nbr, nbatch);
-  nlinks += static_cast<long long>(nbatch);
-  timing_.link_geometry += geometry_seconds;
-  stats_.links += nlinks;
 }
 
-// Population phase of the first `count` links in links_: Bouzidi values into the pull slots,
-// momentum exchange.
-void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[], std::size_t count) {
-  Lattice &lat = ctx.lattice;
-  const double rw = options_.rho_wall;
-  const bool gi = options_.galilean_correction;
-  const bool mass_fix = options_.mass_conserving && options_.interpolated;
-  const std::uint8_t *type = lat.node_type();
-  for (std::size_t l = 0; l < count; ++l) {
-    const LinkRec &r = links_[l];
+namespace {
+
+// The population pass of one body's links on the raw array (storage T, phase
+// P of lbm_lattice.h): Lattice::post / set_pull / add_raw with the phase and
+// precision resolved at compile time; the same operations, hence the same
+// bits.
+template <class T, int P>
+struct LinkSlots {
+  T *a;
+  std::size_t n;                // cells per direction
+  const std::ptrdiff_t *nbr;    // neighbour offsets
+  std::size_t post(int j, std::size_t c) const {
+    return P == 0 ? static_cast<std::size_t>(j) * n + c + nbr[j] : static_cast<std::size_t>(kOpposite[j]) * n + c;
+  }
+  std::size_t pull(int i, std::size_t c) const {
+    return P == 0 ? static_cast<std::size_t>(i) * n + c
+                  : static_cast<std::size_t>(kOpposite[i]) * n + c - nbr[i];
+  }
+  double get_post(int j, std::size_t c) const { return static_cast<double>(a[post(j, c)]) + kWeight[j]; }
+};
+
+struct LinkPassParams {
+  double rw;
+  bool gi, mass_fix;
+};
+
+template <class T, int P>
+long long link_pass(const LinkSlots<T, P> &sl, const std::vector<LinkCache> &links, const Body &bd,
+                    const LinkPassParams &pp, double F[3], double Tq[3]) {
+  long long fallbacks = 0;
+  const std::size_t count = links.size();
+  // the populations of a link are scattered: fetch them a few links ahead
+  constexpr std::size_t kAhead = 12;
+  auto prefetch = [&](const LinkCache &r) {
     const int i = r.i, ib = kOpposite[i];
-    const Body &bd = bodies_[r.body];
+    prefetch_read(sl.a + sl.post(ib, r.cf));
+    prefetch_write(sl.a + sl.pull(i, r.cf));
+    prefetch_read(sl.a + (r.q < 0.5 ? sl.post(ib, r.cf + sl.nbr[i]) : sl.post(i, r.cf)));
+    if (pp.mass_fix) prefetch_write(sl.a + sl.pull(0, r.cf));
+  };
+  for (std::size_t l = 0; l < std::min(kAhead, count); ++l) prefetch(links[l]);
+  for (std::size_t l = 0; l < count; ++l) {
+    if (l + kAhead < count) prefetch(links[l + kAhead]);
+    const LinkCache &r = links[l];
+    const int i = r.i, ib = kOpposite[i];
     const double r0 = r.r[0], r1 = r.r[1], r2 = r.r[2];
     double uw[3];
     rigid_velocity_at_arm(bd, r.r, uw);
     const double cu = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
-    const double mw = 6.0 * kWeight[i] * rw * cu;
+    const double mw = 6.0 * kWeight[i] * pp.rw * cu;
     const std::size_t cf = r.cf;
     const double q = r.q;
-    const double fout = lat.post(ib, cf);
+    const double fout = sl.get_post(ib, cf);
     double val;
     if (q < 0.5) {
-      const std::size_t cff = cf + nbr[i];
-      const std::uint8_t t2 = type[cff];
-      // kFluid: owned fluid (owned particle-solid cells are kSolid); ghost
-      // cells keep kGhost, so their particle flag decides
-      if (t2 == kFluid || (t2 == kGhost && owner_[cff] < 0)) {
+      if (r.second) {
         // post slot of ib at a ghost cff: cff + c_ib = cf, in the block in both phases
-        val = 2.0 * q * fout + (1.0 - 2.0 * q) * lat.post(ib, cff) + mw;
+        val = 2.0 * q * fout + (1.0 - 2.0 * q) * sl.get_post(ib, cf + sl.nbr[i]) + mw;
       } else {
         val = fout + mw;
-        ++stats_.fallbacks;
+        ++fallbacks;
       }
     } else {
       const double inv = 0.5 / q;
-      val = inv * fout + (1.0 - inv) * lat.post(i, cf) + inv * mw;
+      val = inv * fout + (1.0 - inv) * sl.get_post(i, cf) + inv * mw;
     }
-    lat.set_pull(i, cf, val);
+    sl.a[sl.pull(i, cf)] = static_cast<T>(val - kWeight[i]);
     // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
-    if (mass_fix) lat.add_raw(lat.pull_index(0, cf), -(val - fout - mw));
+    if (pp.mass_fix) {
+      T &rest = sl.a[sl.pull(0, cf)];
+      rest = static_cast<T>(static_cast<double>(rest) + -(val - fout - mw));
+    }
     // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
     // with the reference state w_i rho0 taken out of both populations: this
     // removes the constant pressure rho0 cs^2, which sums to zero over a closed
     // surface but pushes a body into a wall or a neighbour it touches (there
     // part of its surface has no fluid links); the Galilean term is unchanged.
-    const double sum = fout + val - 2.0 * kWeight[i] * rw;
+    const double sum = fout + val - 2.0 * kWeight[i] * pp.rw;
     double fl[3] = {-kCx[i] * sum, -kCy[i] * sum, -kCz[i] * sum};
-    if (gi) {
+    if (pp.gi) {
       const double dif = fout - val;
       fl[0] -= uw[0] * dif;
       fl[1] -= uw[1] * dif;
       fl[2] -= uw[2] * dif;
     }
-    double *F = &force_[3 * r.body];
-    double *T = &torque_[3 * r.body];
     F[0] += fl[0];
     F[1] += fl[1];
     F[2] += fl[2];
-    T[0] += r1 * fl[2] - r2 * fl[1];
-    T[1] += r2 * fl[0] - r0 * fl[2];
-    T[2] += r0 * fl[1] - r1 * fl[0];
+    Tq[0] += r1 * fl[2] - r2 * fl[1];
+    Tq[1] += r2 * fl[0] - r0 * fl[2];
+    Tq[2] += r0 * fl[1] - r1 * fl[0];
   }
+  return fallbacks;
+}
+
+}  // namespace
+
+// Bouzidi values into the pull slots and momentum exchange of body b's links,
+// with the body's current velocity.
+void ParticleCoupling::link_populations(FluidContext &ctx, int b, const std::ptrdiff_t nbr[]) {
+  Lattice &lat = ctx.lattice;
+  const LinkPassParams pp{options_.rho_wall, options_.galilean_correction,
+                          options_.mass_conserving && options_.interpolated};
+  double F[3] = {force_[3 * b], force_[3 * b + 1], force_[3 * b + 2]};
+  double T[3] = {torque_[3 * b], torque_[3 * b + 1], torque_[3 * b + 2]};
+  const std::size_t n = lat.cell_count();
+  const int phase = lat.phase();
+  const long long fallbacks = lat.with_data([&](auto *a) {
+    using S = std::remove_pointer_t<decltype(a)>;
+    if (phase == 0) return link_pass(LinkSlots<S, 0>{a, n, nbr}, cache_[b].links, bodies_[b], pp, F, T);
+    return link_pass(LinkSlots<S, 1>{a, n, nbr}, cache_[b].links, bodies_[b], pp, F, T);
+  });
+  for (int d = 0; d < 3; ++d) {
+    force_[3 * b + d] = F[d];
+    torque_[3 * b + d] = T[d];
+  }
+  stats_.fallbacks += fallbacks;
 }
 
 void ParticleCoupling::size_for(const Lattice &lat) {
@@ -632,24 +836,36 @@ void ParticleCoupling::size_for(const Lattice &lat) {
     owner_.assign(cells_, -1);
     owner_prev_.assign(cells_, -1);
     owner_inst_.assign(cells_, -1);
-    solid_.clear();
-    solid_prev_.clear();
+    cache_.clear();
   }
 }
 
 void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies,
                                              FluidContext &ctx) {
   // flag with the previous step's particles (the current ones are kept aside),
-  // turn the owned ones into kSolid as refill() would have, account nothing
+  // turn the owned ones into kSolid as refill() would have, account nothing;
+  // no body is left built, so the next step rebuilds them all from these flags
   std::vector<Sphere> current_spheres = std::move(spheres_);
   std::vector<Body> current_bodies = std::move(bodies_);
   spheres_ = spheres;
   bodies_ = bodies;
   size_for(ctx.lattice);
+  const double tol = options_.cache_tolerance;
+  options_.cache_tolerance = 0.0;
+  select_bodies(ctx);
+  options_.cache_tolerance = tol;
   build_instances(ctx);
   flag(ctx);
-  for (const SolidCell &s : solid_)
-    if (owned(n_, s.x, s.y, s.z)) ctx.lattice.node_type(s.c) = kSolid;
+  for (const int b : dirty_) {
+    BodyCache &bc = cache_[b];
+    for (const SolidCell &s : bc.cells_prev) owner_prev_[s.c] = owner_[s.c];
+    for (const SolidCell &s : bc.cells) {
+      if (owned(n_, s.x, s.y, s.z)) ctx.lattice.node_type(s.c) = kSolid;
+      owner_prev_[s.c] = owner_[s.c];
+    }
+    bc.cells_prev.clear();
+    bc.built = false;
+  }
   covered_.clear();
   spheres_ = std::move(current_spheres);
   bodies_ = std::move(current_bodies);
@@ -658,18 +874,26 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
 void ParticleCoupling::update_geometry(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   size_for(lat);
-  const std::size_t nb = bodies_.size();
-  force_.assign(3 * nb, 0.0);
-  torque_.assign(3 * nb, 0.0);
   stats_.links = stats_.fallbacks = stats_.covered = stats_.uncovered = 0;
   stats_.mass_created = stats_.mass_destroyed = 0.0;
 
   auto t0 = Clock::now();
+  select_bodies(ctx);
+  timing_.cache += seconds_since(t0);
+  const std::size_t nb = cache_.size();
+  force_.assign(3 * nb, 0.0);
+  torque_.assign(3 * nb, 0.0);
+  t0 = Clock::now();
   build_instances(ctx);
   flag(ctx);
   timing_.flag += seconds_since(t0);
   t0 = Clock::now();
   refill(ctx);
+  // owner_prev_ = owner_ again (they differ only at the cells of rebuilt bodies)
+  for (const int b : dirty_) {
+    for (const SolidCell &s : cache_[b].cells_prev) owner_prev_[s.c] = owner_[s.c];
+    for (const SolidCell &s : cache_[b].cells) owner_prev_[s.c] = owner_[s.c];
+  }
   timing_.refill += seconds_since(t0);
   geometry_done_ = true;
 }
@@ -683,8 +907,7 @@ void ParticleCoupling::before_collide(FluidContext &ctx) {
   ++timing_.steps;
 
   long long ns = 0;
-  for (const SolidCell &s : solid_)
-    if (owned(n_, s.x, s.y, s.z)) ++ns;
+  for (const BodyCache &bc : cache_) ns += bc.owned_cells;
   stats_.solid_nodes = ns;
   stats_.total_links += stats_.links;
   stats_.total_fallbacks += stats_.fallbacks;

@@ -17,6 +17,15 @@
 //   4. accumulates the momentum-exchange force per link (Ladd 1994 with the
 //      Galilean-invariant correction of Wen et al. 2014) and the torque about
 //      the body's centre of mass, per body.
+// Steps 1-3 are cached per body (CouplingOptions::cache_tolerance): a body
+// whose spheres moved less than the tolerance since its geometry was built,
+// and whose neighbourhood did not change, keeps its solid nodes, links, q
+// values and lever arms; only step 4 and the Bouzidi writes run for it, with
+// its current velocity. "Neighbourhood" = every body whose bounding box grown
+// by two nodes (the reach of a link's second node) meets the old or new box
+// of a rebuilt body is rebuilt too, at its own cached pose, so that no cached
+// link ever reads a node that changed. All decisions use global data only,
+// hence every rank takes the same ones (MPI results equal serial results).
 // Everything in lattice units; positions in the global node index space (see
 // coupling_geometry.h). Forces are this rank's partial sums over the links of
 // its OWNED fluid nodes (each link counted exactly once over all ranks); the
@@ -47,6 +56,15 @@ namespace coupling {
 
 enum class RefillMode { kEquilibrium, kEquilibriumPlusNonEq };
 
+// One particle link, kept between steps while its body's geometry is cached.
+struct LinkCache {
+  std::size_t cf;  // fluid cell; it pulls direction i from the solid cell cf - c_i
+  double q;        // wall distance along c_opp(i)
+  double r[3];     // lever arm: wall point - body's xcm at the build (body frame)
+  int i;
+  int second;      // q < 1/2: the second fluid node cf + c_i exists (else simple bounce-back)
+};
+
 struct CouplingOptions {
   RefillMode refill = RefillMode::kEquilibrium;
   bool galilean_correction = true;  // Wen et al. (2014); false = plain Ladd momentum exchange
@@ -63,6 +81,12 @@ struct CouplingOptions {
   // the interpolation's momentum. Local, hence independent of the domain
   // decomposition; the momentum exchange is unchanged. See docs/coupling.md.
   bool mass_conserving = false;
+  // Geometry cache: a body's solid nodes, links, q values and lever arms are
+  // rebuilt only when one of its sphere centres moved by more than this many
+  // dx since they were built (translation and rotation both move them), or a
+  // rebuilt neighbour may have changed its surroundings. 0 = rebuild every
+  // body every step (the uncached algorithm, bitwise).
+  double cache_tolerance = 0.0;
 };
 
 // Per-step statistics (this rank).
@@ -74,6 +98,8 @@ struct CouplingStats {
   long long uncovered = 0;          // owned nodes turned solid -> fluid (refilled) this step
   double mass_created = 0.0;        // sum of populations written into refilled owned nodes
   double mass_destroyed = 0.0;      // sum of populations of covered owned nodes
+  long long bodies_rebuilt = 0;     // bodies whose geometry was rebuilt this step (moved or neighbour)
+  long long bodies_moved = 0;       // of which: moved beyond the cache tolerance (or new)
   // cumulative since construction
   long long total_fallbacks = 0;
   long long total_links = 0;
@@ -85,7 +111,8 @@ struct CouplingTiming {
   double flag = 0.0;     // solid flagging (bounding-box sweep)
   double refill = 0.0;   // covered/uncovered nodes
   double links = 0.0;    // link search, q, Bouzidi + momentum exchange (both phases)
-  double link_geometry = 0.0;  // of which: link search and q (geometry phase)
+  double link_geometry = 0.0;  // of which: link search and q (geometry phase, rebuilt bodies)
+  double cache = 0.0;          // which bodies to rebuild (displacement and neighbour tests)
   long long steps = 0;
 };
 
@@ -138,31 +165,36 @@ class ParticleCoupling : public CouplingHook {
     double shift[3];  // image shift (global index space) subtracted to get the body frame
     int body;
   };
-  struct LinkRec {      // one link of the current batch, geometry phase -> population phase
-    std::size_t cf;     // fluid cell
-    std::size_t cs;     // solid cell (the pull slot)
-    double q;
-    double r[3];        // lever arm: wall point - body's xcm (body frame)
-    int body;
-    int i;              // direction the fluid cell pulls
-  };
   struct SolidCell {
     std::size_t c;
     int x, y, z;  // local coordinates (-1..n)
     int body;     // owner_[c] (saves the scattered load)
   };
+  struct BodyCache {
+    std::vector<SolidCell> cells, cells_prev;  // cells the body owns (flag order): now, before this step
+    std::vector<LinkCache> links;              // valid while built
+    std::vector<Sphere> view;                  // spheres the fluid sees (as at the last build), by id
+    double box[6] = {0, 0, 0, -1, -1, -1};     // global box of the view's spheres (lo, hi; empty: lo > hi)
+    long long owned_cells = 0;
+    bool built = false;  // links and view valid
+    bool moved = false;  // this step: moved beyond the tolerance, new, or not built
+    bool dirty = false;  // this step: rebuilt (moved, or a neighbour of a moved body)
+  };
 
   void size_for(const Lattice &lat);  // flag arrays and block extents for this lattice
+  void select_bodies(const FluidContext &ctx);  // moved / dirty per body, view_ = the spheres to flag
   void build_instances(const FluidContext &ctx);
   void flag(FluidContext &ctx);
   void refill(FluidContext &ctx);
   void add_force_torque(int body, const double f[3], const double r[3]);
   void links(FluidContext &ctx);
-  void link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[], std::size_t count);
+  void link_geometry(FluidContext &ctx, int body);
+  void link_populations(FluidContext &ctx, int body, const std::ptrdiff_t nbr[]);
 
   CouplingOptions options_;
   std::vector<Sphere> spheres_;
   std::vector<Body> bodies_;
+  std::vector<Sphere> view_;  // spheres of the bodies rebuilt this step (flagging and link search)
   std::vector<double> force_, torque_;
   CouplingStats stats_;
   CouplingTiming timing_;
@@ -177,12 +209,13 @@ class ParticleCoupling : public CouplingHook {
   // touch them at scattered rows (a 4 KiB page per z plane and array).
   using CellInts = std::vector<int, HugePageAllocator<int>>;
   CellInts owner_;       // per padded cell: owning body, -1 none
-  CellInts owner_prev_;  // the same, previous step
-  CellInts owner_inst_;  // per padded cell: instance that flagged it
-  std::vector<SolidCell> solid_, solid_prev_;
-  std::vector<SolidCell> covered_;  // owned cells of solid_ that were fluid the step before
+  CellInts owner_prev_;  // the same, previous step (equal to owner_ outside update_geometry)
+  CellInts owner_inst_;  // per padded cell: instance that flagged it (rebuilt bodies, this step)
+  std::vector<BodyCache> cache_;    // per body index
+  std::vector<int> dirty_;          // bodies rebuilt this step, ascending
+  std::vector<SolidCell> covered_;    // owned cells of rebuilt bodies that were fluid the step before
+  std::vector<SolidCell> uncovered_;  // owned cells released by rebuilt bodies and claimed by none
   std::vector<int> body_box_;       // per body: lo[3], hi[3] of its spheres' nodes (local, clipped)
-  std::vector<LinkRec> links_;      // the current batch of links() (a few hundred, cache resident)
   std::size_t cells_ = 0;
   int n_[3] = {0, 0, 0};
   bool geometry_done_ = false;  // update_geometry() ran, before_collide() pending

@@ -16,7 +16,8 @@ namespace coupling {
 struct Sphere {
   double centre[3];
   double radius;
-  int body;  // index into the body table
+  int body;     // index into the body table
+  int id = -1;  // stable identity within its body (atom tag) for the geometry cache; -1: position in order
 };
 
 // Rigid-body state of one body (a plain sphere or a multisphere body).

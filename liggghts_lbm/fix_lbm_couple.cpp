@@ -32,11 +32,11 @@ namespace {
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-constexpr int kAtomRec = 11;  // x[3], radius, index, v[3], omega[3]
+constexpr int kAtomRec = 12;  // x[3], radius, index, v[3], omega[3], tag
 constexpr int kBodyRec = 11;  // tag, xcm[3], vcm[3], omega[3], volume
 constexpr double kRestartMagic = 1280131395.0;  // "LBMC"
-constexpr double kRestartVersion = 1.0;
-constexpr int kRestartSphereRec = 5;  // centre[3], radius, body
+constexpr double kRestartVersion = 2.0;  // 2: 25 thermo values, sphere ids; 1: 21 values, no ids
+constexpr int kRestartSphereRec = 6;      // centre[3], radius, body, id (version 1: 5, no id)
 constexpr int kRestartBodyRec = 9;    // xcm[3], vcm[3], omega[3]
 }  // namespace
 
@@ -81,6 +81,12 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
       options_.galilean_correction = yesno(v);
     } else if (std::strcmp(k, "mass_conserving") == 0) {
       options_.mass_conserving = yesno(v);
+    } else if (std::strcmp(k, "geometry_tolerance") == 0) {
+      char *end = nullptr;
+      options_.cache_tolerance = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !(options_.cache_tolerance >= 0.0) || options_.cache_tolerance > 0.5)
+        fail_all(std::string("Fix lbm/couple: geometry_tolerance expects a distance in units of dx in [0, 0.5] "
+                             "(0 = rebuild every body every LBM step), got ") + v);
     } else if (std::strcmp(k, "refill") == 0) {
       if (std::strcmp(v, "eq") == 0)
         options_.refill = lbm::coupling::RefillMode::kEquilibrium;
@@ -97,7 +103,8 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
         fail_all(std::string("Fix lbm/couple: interpolation expects bouzidi or simple, got ") + v);
     } else {
       fail_all(std::string("Fix lbm/couple: unknown keyword ") + k +
-               " (expected fluid, shrink, buoyancy, refill, conversion, galilean, mass_conserving, interpolation, average)");
+               " (expected fluid, shrink, buoyancy, refill, conversion, galilean, mass_conserving, interpolation, average, "
+               "geometry_tolerance)");
     }
     iarg += 2;
   }
@@ -186,7 +193,7 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
     if (idx >= ms_tag_max_) tag_max_loc = std::max(tag_max_loc, atom->tag[i]);
     const double rec[kAtomRec] = {atom->x[i][0],     atom->x[i][1],     atom->x[i][2],    atom->radius[i],
                                   double(idx),       atom->v[i][0],     atom->v[i][1],    atom->v[i][2],
-                                  atom->omega[i][0], atom->omega[i][1], atom->omega[i][2]};
+                                  atom->omega[i][0], atom->omega[i][1], atom->omega[i][2], double(atom->tag[i])};
     mine.insert(mine.end(), rec, rec + kAtomRec);
   }
   const int rec_w = kAtomRec;
@@ -276,6 +283,7 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
     for (int d = 0; d < 3; ++d) s.centre[d] = to_lat(c[d], d);
     s.radius = r[3] / dx - shrink_;
     s.body = idx;
+    s.id = static_cast<int>(r[11]);
     spheres.push_back(s);
   }
 }
@@ -327,8 +335,13 @@ void FixLbmCouple::hook_after_step(lbm::FluidContext &ctx) {
                  double(st.covered), (st.mass_created - st.mass_destroyed) * mass_unit};
   double g[6];
   MPI_Allreduce(s, g, 6, MPI_DOUBLE, MPI_SUM, world);
-  double t[4] = {tm.flag, tm.refill, tm.links, kernel_time_}, tg[4];
-  MPI_Allreduce(t, tg, 4, MPI_DOUBLE, MPI_MAX, world);
+  // every rank takes the same rebuild decisions (global data): no reduction
+  stats_[21] = double(st.bodies_rebuilt);
+  stats_[22] = double(st.bodies_moved);
+  stats_[24] += double(st.bodies_rebuilt);
+  double t[5] = {tm.flag, tm.refill, tm.links, kernel_time_, tm.link_geometry}, tg[5];
+  MPI_Allreduce(t, tg, 5, MPI_DOUBLE, MPI_MAX, world);
+  stats_[23] = tg[4];
   for (int k = 0; k < 5; ++k) stats_[6 + k] = g[k];
   stats_[11] = g[5];
   mass_cumulative_ += g[5];
@@ -449,7 +462,8 @@ void FixLbmCouple::write_restart(FILE *fp) {
   blob.insert(blob.end(), f_prev_.begin(), f_prev_.end());
   blob.insert(blob.end(), f_held_.begin(), f_held_.end());
   for (const lbm::coupling::Sphere &s : sp) {
-    const double rec[kRestartSphereRec] = {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body)};
+    const double rec[kRestartSphereRec] = {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body),
+                                           double(s.id)};
     blob.insert(blob.end(), rec, rec + kRestartSphereRec);
   }
   for (const lbm::coupling::Body &b : bo) {
@@ -464,8 +478,11 @@ void FixLbmCouple::write_restart(FILE *fp) {
 
 void FixLbmCouple::restart(char *buf) {
   const double *r = reinterpret_cast<const double *>(buf);
-  if (r[0] != kRestartMagic || r[1] != kRestartVersion)
-    fail_all("Fix lbm/couple: the restart file's lbm/couple section is not of this version (re-create it)");
+  if (r[0] != kRestartMagic || !(r[1] == kRestartVersion || r[1] == 1.0))
+    fail_all("Fix lbm/couple: the restart file's lbm/couple section is not of version 1 or 2 (re-create it)");
+  const bool v1 = r[1] == 1.0;
+  const int n_stats = v1 ? 21 : kVectorSize;
+  const int sphere_rec = v1 ? 5 : kRestartSphereRec;
   ms_tag_max_ = static_cast<int>(r[2]);
   n_index_ = static_cast<int>(r[3]);
   have_prev_ = r[4] != 0.0;
@@ -474,8 +491,8 @@ void FixLbmCouple::restart(char *buf) {
   const std::size_t n_prev = static_cast<std::size_t>(r[7]), n_held = static_cast<std::size_t>(r[8]);
   const std::size_t n_sph = static_cast<std::size_t>(r[9]), n_bod = static_cast<std::size_t>(r[10]);
   r += 11;
-  std::copy(r, r + kVectorSize, stats_);
-  r += kVectorSize;
+  std::copy(r, r + n_stats, stats_);
+  r += n_stats;
   f_prev_.assign(r, r + n_prev);
   r += n_prev;
   f_held_.assign(r, r + n_held);
@@ -487,7 +504,8 @@ void FixLbmCouple::restart(char *buf) {
     s.centre[2] = r[2];
     s.radius = r[3];
     s.body = static_cast<int>(r[4]);
-    r += kRestartSphereRec;
+    s.id = v1 ? -1 : static_cast<int>(r[5]);
+    r += sphere_rec;
   }
   restart_bodies_.resize(n_bod);
   for (lbm::coupling::Body &b : restart_bodies_) {

@@ -3,7 +3,7 @@
 
      fix ID group lbm/couple fluid FLUIDFIX_ID [shrink Sk] [buoyancy yes|no]
          [refill eq|eq+neq] [conversion yes|no] [galilean yes|no]
-         [interpolation bouzidi|simple] [average yes|no]
+         [interpolation bouzidi|simple] [average yes|no] [geometry_tolerance D]
 
    The geometry, Bouzidi links and momentum exchange live in the LIGGGHTS-free
    lbm::coupling::ParticleCoupling (coupling_core.h); this fix gathers the
@@ -59,8 +59,11 @@ class FixLbmCouple : public Fix {
   //  last LBM step [kg], 13 cumulative mass change [kg], 14-16 total buoyancy
   //  [N], 17 bodies coupled, 18-20 cumulative coupling time [s]: flagging,
   //  refill, links+momentum exchange; 21 cumulative kernel (stream+collide)
-  //  time [s] measured between before_collide and after_step.
-  enum { kVectorSize = 21 };
+  //  time [s] measured between before_collide and after_step; 22 bodies whose
+  //  geometry was rebuilt at the last LBM step, 23 of which moved beyond
+  //  geometry_tolerance (or were new); 24 cumulative link search time [s]
+  //  (part of 20), 25 cumulative count of body rebuilds.
+  enum { kVectorSize = 25 };
 
   // Per-atom array (dump f_ID[k]): 1-3 force and 4-6 torque this fix adds to
   // the atom, 7-9 and 10-12 the hydrodynamic force and torque of the atom's

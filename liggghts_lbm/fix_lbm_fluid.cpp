@@ -2,6 +2,8 @@
 
 #include "fix_lbm_fluid.h"
 
+#include <mpi.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -302,6 +304,13 @@ void FixLbmFluid::restart(char *buf) {
 
 double FixLbmFluid::compute_vector(int n) {
   if (!solver_ || n < 0 || n >= kVectorSize) return 0.0;
+  if (n >= 11) {  // cumulative wall-clock seconds per phase of the LBM step, the slowest rank's
+    const lbm::StepTiming &t = solver_->timing();
+    const double mine[7] = {t.kernel, t.halo, t.walls, t.geometry, t.links, t.after, t.checks};
+    double worst[7];
+    MPI_Allreduce(mine, worst, 7, MPI_DOUBLE, MPI_MAX, world);
+    return worst[n - 11];
+  }
   if (diag_lbm_step_ != solver_->steps_done() || diag_timestep_ != update->ntimestep) {
     diag_ = solver_->diagnostics();  // collective: thermo calls compute_vector on all ranks
     diag_lbm_step_ = solver_->steps_done();

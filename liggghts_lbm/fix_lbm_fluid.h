@@ -58,7 +58,7 @@ class FixLbmFluid : public Fix {
   // True if the fluid made an LBM step during the current DEM timestep.
   bool stepped_this_timestep() const { return last_step_timestep_ == current_timestep(); }
 
-  enum { kVectorSize = 11 };
+  enum { kVectorSize = 18 };  // 1-11 diagnostics, 12-18 phase timings (docs/fix_lbm_fluid.md)
 
  private:
   bigint current_timestep() const;

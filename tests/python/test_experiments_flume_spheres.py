@@ -75,3 +75,29 @@ def test_flume_fill_loop_runs_in_liggghts(tmp_path, liggghts_lbm, threshold, pas
     assert re.search(r"^unfix ins$", log, flags=re.M)
     loops = re.findall(r"Loop time of \S+ on \d+ procs for (\d+) steps with (\d+) atoms", log)
     assert sum(int(n) for n, _ in loops) == d.steps and all(int(a) == 6 for _, a in loops)
+
+
+@pytest.mark.liggghts
+def test_flume_with_template_batches_fills_batch_by_batch(tmp_path, liggghts_lbm, repo, monkeypatch):
+    """Library grains in three template batches (as the paper decks: LIGGGHTS' template init stays small,
+    and the long run has no template left): each batch is inserted by its own fill loop, then its
+    insertion fix, distribution and templates are unfixed; all grains end up in the flume."""
+    from lbmdem.experiments import library
+
+    monkeypatch.setattr(decks, "TEMPLATE_BATCH", 2)
+    lib = library.load_library(repo / "multisphere_templates", limit=5)
+    fl = decks.FluidSpec(dx=1e-3, shrink=0.7, u_max=0.5, bulk_tau=1.0)
+    d = decks.flume_deck(tmp_path / "fl", lib, fl, 0.05, n_grains=5, max_uses=1, L=0.03, W=0.011, H=0.05,
+                         sim_time=0.3, dump_body_every_s=0.01)
+    t = d.input.read_text()
+    assert [tt["batch"] for tt in d.meta["templates"]] == [1, 1, 2, 2, 3]
+    for k, cum in ((1, 2), (2, 4), (3, 5)):
+        assert f"label fill_done{k}" in t and f"particles_in_region {cum} " in t
+    assert t.count("unfix pdd") == 3 and t.count("unfix ins") == 3
+    r = subprocess.run([str(liggghts_lbm), "-in", d.input.name, "-log", "log.liggghts"], cwd=d.folder,
+                       capture_output=True, text=True, errors="replace", timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:]
+    loops = re.findall(r"Loop time of \S+ on \d+ procs for (\d+) steps with (\d+) atoms", r.stdout)
+    assert sum(int(n) for n, _ in loops) == d.steps
+    s = pipelines.body_series(d)
+    assert s["x"].shape[1] == 5 and sorted(set(int(v) for v in s["type"])) <= [1, 2, 3, 4, 5]

@@ -209,3 +209,34 @@ def test_read_profile_and_lbm_speed(tmp_path):
                                   "Loop time of 2.0 on 1 procs for 1000 steps with 20 atoms\n")
     sp = measure_lbm_speed(tmp_path / "log")
     assert sp["lbm_steps"] == 200 and sp["mlups_per_core"] == pytest.approx(1000 * 200 / 2.0 / 1e6)
+
+
+@pytest.mark.liggghts
+def test_batched_templates_with_exact_masses_map_bodies_to_their_templates(tmp_path, repo, liggghts_stock,
+                                                                            monkeypatch):
+    """Templates defined in batches (types 1..K again in every batch, so that LIGGGHTS' template init stays
+    small) with the library's exact mass and inertia: the repose deck pours one batch per stage; every body's
+    dumped mass is its template's rho_s V (no Monte Carlo), which deck_types uses to find its template."""
+    lib = library.load_library(repo / "multisphere_templates", limit=7)
+    assert all(e.inertia is not None for e in lib)  # the shipped library carries its inertia
+    monkeypatch.setattr(decks, "TEMPLATE_BATCH", 3)
+    d = decks.repose_deck(tmp_path / "rep", lib, n_grains=7, max_uses=1, table_radius=0.008, pour_time=0.1,
+                          settle_time=0.02, dump_every_s=0.02)
+    text = d.input.read_text()
+    assert text.count("mass ") >= 7 and "inertia_tensor" in text and "use_density" in text
+    assert text.count("unfix pdd") == 3 and text.count("type 1 mass") == 3  # types restart at 1 per batch
+    assert [t["batch"] for t in d.meta["templates"]] == [1, 1, 1, 2, 2, 2, 3]
+    r = subprocess.run([str(liggghts_stock), "-in", d.input.name], cwd=d.folder, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:]
+    assert r.stdout.count("inserted 1 particle templates") + 2 * r.stdout.count("inserted 2 particle templates") \
+        + 3 * r.stdout.count("inserted 3 particle templates") == 7  # all seven went in
+    s = pipelines.body_series(d)
+    n = s["x"].shape[1]
+    assert n >= 5  # a grain or two may roll off the small table (and leave the box)
+    fr = [f for f in pipelines.iter_frames(str(d.folder / d.dumps["bodies"])) if f.n == n][-1].sorted_by("c_cid")
+    info = d.meta["templates"]
+    for ct, m, t in zip(fr["c_ctype"], fr["c_cm"], s["type"]):
+        tpl = info[int(t) - 1]
+        assert tpl["batch_type"] == int(ct)
+        assert float(m) == pytest.approx(float(tpl["mass"]), rel=5e-6)  # the exact mass (6 digits in the dump)

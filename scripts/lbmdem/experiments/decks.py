@@ -85,8 +85,13 @@ def contact_time(mass: float, kn: float) -> float:
 
 
 def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Sequence[tuple[int, int]],
-                     seed0: int = 15485863, ntry: int = 200000, atom_type: int = 1) -> tuple[str, list[dict[str, object]]]:
-    """particletemplate/multisphere lines + particledistribution/discrete with mass fractions giving the counts."""
+                     seed0: int = 15485863, ntry: int = 200000, atom_type: int = 1, rho_s: float = RHO_S,
+                     type_offset: int = 0, suffix: str = "") -> tuple[str, list[dict[str, object]]]:
+    """particletemplate/multisphere lines + particledistribution/discrete ``pdd{suffix}`` with mass fractions
+    giving the counts. Templates with metadata inertia get LIGGGHTS' exact-mass form (``mass ...
+    inertia_tensor ... use_density``: our union volume and inertia, no Monte Carlo at set-up). Fix ids
+    ``pt{suffix}{k}``, LIGGGHTS types 1..K; the info's "type" is ``type_offset + k`` (the deck-wide
+    template number) and "batch_type" the LIGGGHTS type."""
     tdir = folder / "templates"
     tdir.mkdir(parents=True, exist_ok=True)
     seeds = primes_above(seed0 % 1_000_000 + 10007, len(picks) + 1)
@@ -102,16 +107,43 @@ def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Seque
                 fh.write(f"# {e.name}: x y z r (m)\n")
                 for (x, y, z), r in zip(t.centers, t.radii):
                     fh.write(f"{x:.9e} {y:.9e} {z:.9e} {r:.9e}\n")
-        lines.append(f"fix pt{k} all particletemplate/multisphere {seeds[k - 1]} atom_type {atom_type} "
-                     f"density constant {RHO_S:g} nspheres {t.n} ntry {ntry} spheres file templates/{e.name}.txt "
-                     f"scale 1.0 type {k}")
-        masses.append(count * float(t.volume) * RHO_S)
-        info.append({"type": k, "name": e.name, "count": count, "volume": t.volume, "d_o": t.d_o, "S_f": e.S_f,
-                     "n_spheres": t.n})
+        exact = ""
+        if e.inertia is not None:
+            tensor = " ".join(f"{rho_s * v:.9e}" for v in e.inertia)
+            exact = f" mass {rho_s * float(t.volume):.9e} inertia_tensor {tensor} use_density"
+        lines.append(f"fix pt{suffix}{k} all particletemplate/multisphere {seeds[k - 1]} atom_type {atom_type} "
+                     f"density constant {rho_s:g} nspheres {t.n} ntry {ntry} spheres file templates/{e.name}.txt "
+                     f"scale 1.0 type {k}{exact}")
+        masses.append(count * float(t.volume) * rho_s)
+        info.append({"type": type_offset + k, "batch_type": k, "name": e.name, "count": count, "volume": t.volume,
+                     "mass": float(t.volume) * rho_s, "d_o": t.d_o, "S_f": e.S_f, "n_spheres": t.n})
     tot = sum(masses)
-    dist = " ".join(f"pt{k} {m / tot:.10f}" for k, m in enumerate(masses, start=1))
-    lines.append(f"fix pdd all particledistribution/discrete {seeds[-1]} {len(picks)} {dist}")
+    dist = " ".join(f"pt{suffix}{k} {m / tot:.10f}" for k, m in enumerate(masses, start=1))
+    lines.append(f"fix pdd{suffix} all particledistribution/discrete {seeds[-1]} {len(picks)} {dist}")
     return "\n".join(lines), info
+
+
+# Templates defined at a time: LIGGGHTS' FixTemplateMultisphere::init() costs ~K^3 at every run for K
+# templates (docs/templates.md, "Init cost"): 100 templates ~1 s, 500 ~100 s.
+TEMPLATE_BATCH = 100
+
+
+def _template_batches(folder: Path, library: Sequence[LibraryEntry], picks: Sequence[tuple[int, int]],
+                      batch: int | None = None, ntry: int = 200000, rho_s: float = RHO_S
+                      ) -> list[tuple[str, list[str], int, list[dict[str, object]]]]:
+    """The picks in batches of at most ``batch`` (default TEMPLATE_BATCH) templates: (block, fix ids to
+    unfix after the batch's insertion, grains in the batch, template info) per batch."""
+    batch = TEMPLATE_BATCH if batch is None else batch
+    out = []
+    for b, lo in enumerate(range(0, len(picks), batch)):
+        part = picks[lo:lo + batch]
+        block, info = _templates_block(folder, library, part, seed0=15485863 + 7919 * b, ntry=ntry, rho_s=rho_s,
+                                       type_offset=lo)
+        for i in info:
+            i["batch"] = b + 1
+        ids = ["pdd"] + [f"pt{k}" for k in range(1, len(part) + 1)]
+        out.append((block, ids, sum(n for _, n in part), info))
+    return out
 
 
 def _sphere_block(diameter: float, rho_s: float, count: int) -> tuple[str, list[dict[str, object]]]:
@@ -127,20 +159,31 @@ def _sphere_block(diameter: float, rho_s: float, count: int) -> tuple[str, list[
     return block, info
 
 
+Batch = tuple[str, list[str], int]  # block, fix ids to unfix once its grains are in, grains
+
+
 def _particles(folder: Path, library: Sequence[LibraryEntry], n_grains: int, max_uses: int, seed: int,
                sphere_diameter: float | None, rho_s: float, ntry: int
-               ) -> tuple[str, list[dict[str, object]], float, float, int]:
-    """Template block of a deck's particles (library grains, or glass spheres when ``sphere_diameter`` is
-    given): (block, template info, smallest particle mass, mean d_o, constituent spheres in total)."""
+               ) -> tuple[list[Batch], list[dict[str, object]], float, float, int]:
+    """Template batches of a deck's particles (library grains in batches of at most TEMPLATE_BATCH
+    templates, or glass spheres when ``sphere_diameter`` is given): (batches, template info, smallest
+    particle mass, mean d_o, constituent spheres in total). Each batch's block defines fixes
+    ``pt1..ptK`` and the distribution ``pdd``."""
     if sphere_diameter is not None:
         block, info = _sphere_block(sphere_diameter, rho_s, n_grains)
-        return block, info, float(info[0]["volume"]) * rho_s, float(sphere_diameter), n_grains
+        return [(block, ["pdd", "pts1"], n_grains)], info, float(info[0]["volume"]) * rho_s, float(sphere_diameter), \
+            n_grains
     picks = choose(library, n_grains, max_uses, seed)
-    block, info = _templates_block(folder, library, picks, ntry=ntry)
-    block = block.replace(f"density constant {RHO_S:g}", f"density constant {rho_s:g}")
+    batches = _template_batches(folder, library, picks, ntry=ntry, rho_s=rho_s)
+    info = [i for _, _, _, inf in batches for i in inf]
     m_small = min(float(library[i].template.volume) for i, _ in picks) * rho_s
     d_mean = sum(float(library[i].template.d_o) * n for i, n in picks) / n_grains
-    return block, info, m_small, d_mean, sum(int(library[i].template.n) * n for i, n in picks)
+    return [(b, ids, n) for b, ids, n, _ in batches], info, m_small, d_mean, \
+        sum(int(library[i].template.n) * n for i, n in picks)
+
+
+def _unfix(ids: Sequence[str]) -> str:
+    return "\n".join(f"unfix {i}" for i in ids)
 
 
 # Per-atom computes named like the multisphere body properties of the flume's
@@ -151,7 +194,7 @@ SPHERE_BODY_PROPS = [("cid", "id"), ("ctype", "type"), ("cx", "x y z"), ("cv", "
 
 def _body_dumps(every: int, prefix: str = "post") -> str:
     props = [("cid", "id_multisphere", 1), ("ctype", "clumptype", 1), ("cx", "xcm", 3), ("cv", "vcm", 3),
-             ("cq", "quat", 4), ("cw", "omega", 3), ("cf", "fcm", 3)]
+             ("cq", "quat", 4), ("cw", "omega", 3), ("cf", "fcm", 3), ("cm", "masstotal", 1)]
     lines = [f"compute {c} all multisphere property {p}" for c, p, _ in props]
     cols = []
     for c, _, n in props:
@@ -201,8 +244,10 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     (folder / "post").mkdir(parents=True, exist_ok=True)
     c = contact or Contact()
     spheres = sphere_diameter is not None
-    tblock, info, m_small, d_mean, _ = _particles(folder, library, n_grains, max_uses, seed, sphere_diameter, rho_s,
-                                                  ntry)
+    batches, info, m_small, d_mean, _ = _particles(folder, library, n_grains, max_uses, seed, sphere_diameter,
+                                                   rho_s, ntry)
+    if len(batches) > 1:  # one pouring stage per template batch (its templates live only during their stage)
+        n_stages = len(batches)
     tc = contact_time(m_small, c.kn)
     if dt is None:
         dt = float(f"{tc / 25:.2g}")
@@ -224,18 +269,26 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     stage_lines = []
     orient = "" if spheres else " orientation random"
     ins_group = "grains" if spheres else "all"
-    per = [n_grains // n_stages + (1 if k < n_grains % n_stages else 0) for k in range(n_stages)]
+    if len(batches) > 1:
+        per = [n for _, _, n in batches]
+    else:
+        per = [n_grains // n_stages + (1 if k < n_grains % n_stages else 0) for k in range(n_stages)]
     steps_per = [max(int(math.ceil(p / rate / dt)), 1) for p in per]
     for k in range(n_stages):
         zlo = h_pile * (k / n_stages) + 2.0 * d_mean
         zhi = zlo + 4.0 * d_mean
+        batch = batches[k][0] + "\n" if len(batches) > 1 and k > 0 else ""  # batch 1: before the first run
+        done = "\n" + _unfix(batches[k][1]) if len(batches) > 1 else ""
         stage_lines.append(
-            f"region funnel{k} cylinder z 0 0 {r_ins:g} {zlo:g} {zhi:g} units box\n"
+            f"{batch}region funnel{k} cylinder z 0 0 {r_ins:g} {zlo:g} {zhi:g} units box\n"
             f"fix ins{k} {ins_group} insert/rate/region seed {s[k]} distributiontemplate pdd nparticles {per[k]} "
             f"particlerate {rate:g} insert_every {max(int(round(0.02 / dt)), 1)} overlapcheck yes all_in no "
             f"vel constant 0. 0. -0.05{orient} region funnel{k} ntry_mc 10000\n"
-            f"run {steps_per[k]}\nunfix ins{k}")
+            f"run {steps_per[k]}\nunfix ins{k}{done}")
     stages = "\n".join(stage_lines)
+    tblock = batches[0][0] if len(batches) == 1 else (
+        f"# {len(info)} templates in {len(batches)} batches, one per pouring stage (LIGGGHTS' template init grows "
+        f"like K^3); batch 1:\n{batches[0][0]}")
     steps_pour = sum(steps_per)
     if spheres:
         title = "glass spheres (reference mu_o of eq. 4)"
@@ -469,22 +522,22 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     theta = math.atan(slope)
     gvec = (G * math.sin(theta), 0.0, -G * math.cos(theta))
     spheres = sphere_diameter is not None
-    tblock, info, mass, d_mean, n_spheres_total = _particles(folder, library, n_grains, max_uses, seed,
-                                                             sphere_diameter, rho_s, 200000)
+    batches, info, mass, d_mean, n_spheres_total = _particles(folder, library, n_grains, max_uses, seed,
+                                                              sphere_diameter, rho_s, 200000)
     if dt is None:
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
     b = navier_slip if navier_slip is not None else 0.5 * fluid.dx
-    s = primes_above(67867967 + seed, 1)
+    s = primes_above(67867967 + seed, max(len(batches), 1))
     eb = max(int(round(dump_body_every_s / dt)), 1)
     ea = eb * max(int(round(dump_atom_every_s / dump_body_every_s)), 1)  # sphere dumps coincide with body dumps
     props = [("cid", "id_multisphere", 1), ("ctype", "clumptype", 1), ("cx", "xcm", 3), ("cv", "vcm", 3),
-             ("cq", "quat", 4), ("cw", "omega", 3), ("cf", "fcm", 3)]
+             ("cq", "quat", 4), ("cw", "omega", 3), ("cf", "fcm", 3), ("cm", "masstotal", 1)]
     cols = []
     for cc, _, n in props:
         cols += [f"c_{cc}"] if n == 1 else [f"c_{cc}[{i}]" for i in range(1, n + 1)]
     if spheres:  # per-atom computes with the body dump's column names (no orientation)
-        scols = [c_ for c_ in cols if not c_.startswith("c_cq")]
+        scols = [c_ for c_ in cols if not c_.startswith(("c_cq", "c_cm"))]
         dumps = "\n".join([f"compute {cc} all property/atom {p}" for cc, p in SPHERE_BODY_PROPS] + [
             f"dump dbody all custom {eb} post/bodies.*.dump {' '.join(scols)}",
             f"dump datom all custom {ea} post/atoms.*.dump id type x y z vx vy vz fx fy fz radius",
@@ -500,22 +553,39 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     if not fl.profile_every:  # in LBM steps: about every 0.1 s
         fl.profile_every = max(int(round(0.1 / fl.dt_lbm(dt))), 1)
     fill_every = max(int(round(0.05 / dt)), 1)
-    fill_passes = steps // fill_every - 1  # the fill loop never runs past the end of the run
-    # once all grains are in, insert/pack goes: left in place it tops the region up again whenever a
-    # body's centre is momentarily outside it (e.g. across the periodic seam)
-    fill_loop = "# insert/pack goes once all grains are in (left in place, it would add grains later)\n"
-    if fill_passes >= 1:
-        fill_loop = f"""# refill every {fill_every} steps until all {n_grains} grains are in; then insert/pack goes (left in place,
-# it tops the region up whenever a body's centre is momentarily outside it, e.g. across the periodic seam)
-variable n_inserted equal f_ins[1]
-variable fill_pass loop {fill_passes}
-label fill_loop
-if "${{n_inserted}} >= {n_grains}" then "jump SELF fill_done"
+    fill_passes = steps // fill_every - 1  # the fill loops never run past the end of the run
+    nb = len(batches)
+
+    def insert(b: int) -> str:
+        cum = sum(n for _, _, n in batches[:b + 1])  # particles_in_region counts the grains already in
+        return (f"fix ins all insert/pack seed {s[b]} distributiontemplate pdd vel constant 0. 0. 0.{orient} &\n"
+                f"    insert_every {fill_every} overlapcheck yes all_in yes region fill particles_in_region {cum} &\n"
+                f"    ntry_mc 100000")
+
+    def fill_loop(b: int) -> str:
+        """Refill every fill_every steps until batch b's grains are in, then its insertion fix, its
+        distribution and templates go (left in place, insert/pack tops the region up whenever a body's
+        centre is momentarily outside it, e.g. across the periodic seam; the templates would cost their
+        init at every run)."""
+        tag = "" if nb == 1 else str(b + 1)
+        passes = fill_passes // nb if nb == 1 else max(fill_passes // nb, 1)
+        done = _unfix(["ins"] + (batches[b][1] if nb > 1 else []))
+        if passes < 1:
+            return f"{done}\n"
+        return f"""variable fill_pass{tag} loop {passes}
+label fill_loop{tag}
+if "${{n_inserted}} >= {batches[b][2]}" then "jump SELF fill_done{tag}"
 run {fill_every}
-next fill_pass
-jump SELF fill_loop
-label fill_done
+next fill_pass{tag}
+jump SELF fill_loop{tag}
+label fill_done{tag}
+{done}
 """
+
+    fill = ("# insert/pack refills the domain every 0.05 s while the first grains settle (a narrow channel does not\n"
+            "# take 1000 bounding spheres at once); then it goes\nvariable n_inserted equal f_ins[1]\n" + fill_loop(0))
+    for k in range(1, nb):
+        fill += f"# template batch {k + 1} of {nb}\n{batches[k][0]}\n{insert(k)}\n{fill_loop(k)}"
     what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
@@ -528,21 +598,16 @@ fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 
 {fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
               "gravity_from grav downslope x", dem_dt=dt)}
 
-{tblock}
+{"# template batch 1 of " + str(nb) + chr(10) if nb > 1 else ""}{batches[0][0]}
 region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box
-# insert/pack refills the domain up to n_grains every 0.05 s while the first grains settle (a narrow
-# channel does not take 1000 bounding spheres at once)
-fix ins all insert/pack seed {s[0]} distributiontemplate pdd vel constant 0. 0. 0.{orient} &
-    insert_every {fill_every} overlapcheck yes all_in yes region fill particles_in_region {n_grains} &
-    ntry_mc 100000
+{insert(0)}
 {integrate}
 {fl.couple_fix()}
 thermo_style custom step atoms ke cpu
 thermo {max(eb * 10, 1)}
 run 1
 {dumps}
-{fill_loop}unfix ins
-run {steps + 1} upto
+{fill}run {steps + 1} upto
 """
     inp = folder / "in.flume"
     inp.write_text(deck)

@@ -63,6 +63,10 @@ class LibraryEntry:
     template: Template
     path: Path  # template file (x y z r)
     S_f: float
+    # inertia tensor per unit density about the union centroid (m^5: Ixx, Ixy, Ixz, Iyy, Iyz, Izz) from the
+    # library metadata, when the template file is centred on that centroid; lets the decks hand LIGGGHTS
+    # the exact mass and inertia (no Monte Carlo at set-up)
+    inertia: np.ndarray | None = None
 
     @property
     def name(self) -> str:
@@ -103,7 +107,11 @@ def load_library(folder: str | Path, limit: int | None = None) -> list[LibraryEn
             kw["lengths"] = np.array([float(v) for v in lens])  # type: ignore[arg-type]
         t = Template(stem, c, r, **kw)  # type: ignore[arg-type]
         sf = _find(row, "sf_ms", "s_f", "sf", "corey", "corey_shape_factor")
-        out.append(LibraryEntry(t, path, float(sf) if sf is not None else t.corey_shape_factor))
+        inertia = [_find(row, k.lower()) for k in ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")]
+        centred = "centred on the union centroid" in path.read_text().split("\n", 1)[0]
+        out.append(LibraryEntry(t, path, float(sf) if sf is not None else t.corey_shape_factor,
+                                np.array([float(v) for v in inertia]) if centred and vol is not None and
+                                all(v is not None for v in inertia) else None))
         if limit is not None and len(out) >= limit:
             break
     if not out:

@@ -46,6 +46,27 @@ def deck_templates(deck: Deck) -> list[Template]:
     return out
 
 
+def deck_types(deck: Deck, clumptype: np.ndarray, mass: np.ndarray | None) -> np.ndarray:
+    """Deck-wide template numbers (1-based, the order of deck.meta["templates"]) of bodies with LIGGGHTS
+    clumptypes ``clumptype``. Decks that define their templates in batches (decks.TEMPLATE_BATCH) reuse the
+    types 1..K in every batch; there the body's mass (dump column c_cm, exact: the decks pass LIGGGHTS
+    the templates' masses) picks the batch."""
+    info = deck.meta.get("templates", [])
+    if not info or not any(int(t.get("batch", 1)) > 1 for t in info):  # type: ignore[union-attr]
+        return clumptype
+    if mass is None:
+        raise ValueError(f"{deck.folder}: the deck defines its templates in batches but its body dump has no "
+                         "masstotal column (c_cm); regenerate the deck")
+    out = np.empty_like(clumptype)
+    for k, (ct, m) in enumerate(zip(clumptype, mass)):
+        cand = [t for t in info if int(t["batch_type"]) == int(ct)]  # type: ignore[index]
+        if not cand:
+            raise ValueError(f"{deck.folder}: body of clumptype {ct} has no template in deck.json")
+        best = min(cand, key=lambda t: abs(float(t["mass"]) - float(m)))  # type: ignore[index]
+        out[k] = int(best["type"])  # type: ignore[index]
+    return out
+
+
 # ---------------------------------------------------------------- repose
 def analyse_repose(folder: str | Path, out: str | Path | None = None, n_sectors: int = 8) -> dict[str, object]:
     deck = Deck.load(folder)
@@ -104,7 +125,7 @@ def body_series(deck: Deck, every: int = 1, tmin_s: float | None = None) -> dict
             fr = fr.subset(np.searchsorted(fid, keep_ids))
         if ids is None:
             ids = fr["c_cid"].astype(np.int64)
-            types = fr["c_ctype"].astype(np.int64)
+            types = deck_types(deck, fr["c_ctype"].astype(np.int64), fr["c_cm"] if fr.has("c_cm") else None)
         ts.append(fr.timestep * deck.dt)
         X.append(fr.cols("c_cx[1]", "c_cx[2]", "c_cx[3]"))
         V.append(fr.cols("c_cv[1]", "c_cv[2]", "c_cv[3]"))

@@ -1,0 +1,196 @@
+// Geometry cache of the particle coupling (CouplingOptions::cache_tolerance,
+// fix lbm/couple geometry_tolerance): a body whose spheres moved less than the
+// tolerance, and whose neighbourhood did not change, keeps its solid nodes and
+// links. Checked against the uncached algorithm (tolerance 0) on scenes where
+// the cache must be exact: static bodies, and bodies that move in jumps larger
+// than the tolerance next to bodies at rest (the cached neighbours must be
+// rebuilt exactly when a jump can change what their links read).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "test_coupling_common.h"
+
+namespace {
+
+using lbm::coupling::Body;
+using lbm::coupling::Sphere;
+
+// A three-sphere grain (r 1.3-1.8 dx) with its xcm at (x, y, z), velocity v.
+void grain(double x, double y, double z, const double v[3], int body, std::vector<Sphere> &sp,
+           std::vector<Body> &bodies) {
+  Body b = cpltest::body_at(x, y, z);
+  for (int d = 0; d < 3; ++d) b.vcm[d] = v[d];
+  b.omega[2] = 0.002;
+  bodies.push_back(b);
+  const double off[3][4] = {{-1.6, 0.3, 0.0, 1.8}, {0.9, -0.4, 0.5, 1.5}, {2.2, 0.6, -0.3, 1.3}};
+  for (int k = 0; k < 3; ++k) {
+    Sphere s = cpltest::sphere(x + off[k][0], y + off[k][1], z + off[k][2], off[k][3], body);
+    s.id = 10 * body + k;
+    sp.push_back(s);
+  }
+}
+
+struct SceneRun {
+  std::vector<double> force, torque;   // per step, all bodies (3 each)
+  std::vector<long long> rebuilt, links;
+};
+
+// Five grains in a periodic 40 x 24 x 24 box with a driven flow: grain 0
+// moves along x in jumps of `jump` dx every `period` steps (xcm and spheres
+// together; its vcm says it moves at jump/period), grain 1 sits beside its
+// path (within reach of it), grains 2-4 sit far away, one across the periodic
+// seam. `shuffle` permutes the spheres handed over each step (as the ranks'
+// gather would); `wrap` hands grain 1 over at its image one box length
+// further in x every other jump period (as LIGGGHTS wraps a body's xcm into
+// the box, its spheres following at the minimum image).
+SceneRun run_scene(double tolerance, int steps, double jump, int period, bool shuffle, bool wrap = false) {
+  cpltest::Sim s(40, 24, 24, 0.6);
+  s.set_force(2e-6, 0, 0);
+  s.cpl.options().cache_tolerance = tolerance;
+  s.cpl.options().mass_conserving = true;
+  const double zero[3] = {0, 0, 0};
+  s.init_uniform(1.0, zero);
+  std::mt19937 gen(3);
+  SceneRun r;
+  for (int t = 0; t < steps; ++t) {
+    std::vector<Sphere> sp;
+    std::vector<Body> bodies;
+    const double x0 = 6.0 + jump * (t / period);
+    const double v0[3] = {jump / period, 0.0, 0.0};
+    grain(x0, 11.0, 12.0, v0, 0, sp, bodies);
+    const double x1 = 12.0 + (wrap && (t / period) % 2 == 1 ? 40.0 : 0.0);
+    grain(x1, 16.5, 12.5, zero, 1, sp, bodies);  // 4.5 dx beside grain 0's path
+    grain(30.0, 6.0, 6.0, zero, 2, sp, bodies);
+    grain(38.5, 18.0, 18.0, zero, 3, sp, bodies);  // across the periodic seam in x
+    grain(24.0, 6.0, 19.0, zero, 4, sp, bodies);
+    if (shuffle) std::shuffle(sp.begin(), sp.end(), gen);
+    s.cpl.set_particles(sp, bodies);
+    s.step();
+    r.force.insert(r.force.end(), s.cpl.force().begin(), s.cpl.force().end());
+    r.torque.insert(r.torque.end(), s.cpl.torque().begin(), s.cpl.torque().end());
+    r.rebuilt.push_back(s.cpl.stats().bodies_rebuilt);
+    r.links.push_back(s.cpl.stats().links);
+  }
+  return r;
+}
+
+}  // namespace
+
+TEST(CouplingCache, StaticBodiesGiveBitwiseTheUncachedResult) {
+  const SceneRun ref = run_scene(0.0, 200, 0.0, 1, false);
+  const SceneRun cached = run_scene(0.3, 200, 0.0, 1, false);
+  ASSERT_EQ(ref.force.size(), cached.force.size());
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    ASSERT_EQ(ref.force[k], cached.force[k]) << "force entry " << k;
+    ASSERT_EQ(ref.torque[k], cached.torque[k]) << "torque entry " << k;
+  }
+  EXPECT_EQ(ref.rebuilt[5], 5);  // tolerance 0: every body every step
+  EXPECT_EQ(cached.rebuilt[0], 5);
+  for (std::size_t t = 1; t < cached.rebuilt.size(); ++t) ASSERT_EQ(cached.rebuilt[t], 0) << "step " << t;
+  EXPECT_GT(std::fabs(ref.force[3 * 200 - 15]), 0.0);  // the flow does push the grains
+}
+
+TEST(CouplingCache, JumpingBodyRebuildsItsNeighboursAndMatchesTheUncachedResult) {
+  // jumps of 0.37 dx every 10 steps (> tolerance 0.1): the cached run must
+  // equal the uncached one bitwise, which holds only if grain 1 (in reach of
+  // grain 0's boxes) is rebuilt at every jump and the far grains never are
+  const int steps = 300, period = 10;
+  const SceneRun ref = run_scene(0.0, steps, 0.37, period, false);
+  const SceneRun cached = run_scene(0.1, steps, 0.37, period, false);
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    ASSERT_EQ(ref.force[k], cached.force[k]) << "force entry " << k << " (step " << k / 15 << ")";
+    ASSERT_EQ(ref.torque[k], cached.torque[k]) << "torque entry " << k;
+  }
+  for (int t = 1; t < steps; ++t) {
+    const long long expect = t % period == 0 ? 2 : 0;  // grain 0 and its neighbour grain 1
+    ASSERT_EQ(cached.rebuilt[t], expect) << "step " << t;
+    ASSERT_EQ(cached.links[t], ref.links[t]) << "step " << t;
+  }
+}
+
+TEST(CouplingCache, SphereOrderChangingEveryStepChangesOnlyTheSummationOrder) {
+  // the gather over ranks hands the spheres over in any order: the cache
+  // compares them by id, so the same links are kept; the sums over a body's
+  // links run in another order than the uncached run's (round-off only)
+  const int steps = 300, period = 10;
+  const SceneRun ref = run_scene(0.0, steps, 0.37, period, true);
+  const SceneRun cached = run_scene(0.1, steps, 0.37, period, true);
+  double fmax = 0.0, tmax = 0.0;
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    fmax = std::max(fmax, std::fabs(ref.force[k]));
+    tmax = std::max(tmax, std::fabs(ref.torque[k]));
+  }
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    ASSERT_NEAR(ref.force[k], cached.force[k], 1e-11 * fmax) << "force entry " << k;
+    ASSERT_NEAR(ref.torque[k], cached.torque[k], 1e-11 * tmax) << "torque entry " << k;
+  }
+  for (int t = 1; t < steps; ++t) ASSERT_EQ(cached.rebuilt[t], t % period == 0 ? 2 : 0) << "step " << t;
+}
+
+TEST(CouplingCache, BodyWrappedAcrossThePeriodicBoxIsRebuiltAtItsCurrentImage) {
+  // grain 1 is handed over one box length further every other period; when
+  // grain 0's jumps make it rebuild (from its cached spheres), its lever arms
+  // must be measured from its current xcm: forces as in the uncached run
+  // (round-off: the image shift enters the wall point's coordinates)
+  const int steps = 300, period = 10;
+  const SceneRun ref = run_scene(0.0, steps, 0.37, period, false, true);
+  const SceneRun cached = run_scene(0.1, steps, 0.37, period, false, true);
+  double fmax = 0.0, tmax = 0.0;
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    fmax = std::max(fmax, std::fabs(ref.force[k]));
+    tmax = std::max(tmax, std::fabs(ref.torque[k]));
+  }
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    ASSERT_NEAR(ref.force[k], cached.force[k], 1e-11 * fmax) << "force entry " << k;
+    ASSERT_NEAR(ref.torque[k], cached.torque[k], 1e-11 * tmax) << "torque entry " << k;
+  }
+  for (int t = 1; t < steps; ++t) ASSERT_EQ(cached.rebuilt[t], t % period == 0 ? 2 : 0) << "step " << t;
+}
+
+TEST(CouplingCache, JitterBelowTheToleranceKeepsTheForceOnRestingGrains) {
+  // resting grains that rattle by up to 0.025 dx per coordinate (DEM contacts): the cache
+  // keeps their geometry (a pose up to 0.043 dx from the true one); the mean
+  // drag stays within 2 % of the grains' drag at rest, as does the uncached
+  // result, which rebuilds (and converts nodes) at every step
+  auto run = [](double tol, double amp, long long *rebuilt) {
+    cpltest::Sim s(32, 24, 24, 0.6);
+    s.set_force(2e-6, 0, 0);
+    s.cpl.options().cache_tolerance = tol;
+    s.cpl.options().mass_conserving = true;
+    const double zero[3] = {0, 0, 0};
+    s.init_uniform(1.0, zero);
+    std::mt19937 gen(11);
+    std::uniform_real_distribution<double> u(-amp, amp);
+    double fsum = 0.0;
+    *rebuilt = 0;
+    const int steps = 3000;
+    for (int t = 0; t < steps; ++t) {
+      std::vector<Sphere> sp;
+      std::vector<Body> bodies;
+      grain(10.0 + u(gen), 11.0 + u(gen), 12.0 + u(gen), zero, 0, sp, bodies);
+      grain(20.0 + u(gen), 12.0 + u(gen), 11.5 + u(gen), zero, 1, sp, bodies);
+      for (Body &b : bodies) b.omega[2] = 0.0;
+      s.cpl.set_particles(sp, bodies);
+      s.step();
+      if (t > 0) *rebuilt += s.cpl.stats().bodies_rebuilt;
+      if (t >= steps / 2) fsum += s.cpl.force()[0] + s.cpl.force()[3];
+    }
+    return fsum / (steps / 2);
+  };
+  long long rb0 = 0, rb1 = 0, rbs = 0;
+  const double fs = run(0.0, 0.0, &rbs);  // the grains at rest exactly
+  const double f0 = run(0.0, 0.025, &rb0);
+  const double f1 = run(0.1, 0.025, &rb1);
+  std::printf("[ RESULT ] rattling grains: mean drag at rest %.6e; rattling uncached %.6e (%.5f), cached at tol 0.1 "
+              "%.6e (%.5f); rebuilds %lld / %lld\n",
+              fs, f0, f0 / fs, f1, f1 / fs, rb1, rb0);
+  EXPECT_GT(fs, 0.0);
+  EXPECT_NEAR(f1 / fs, 1.0, 0.02);
+  EXPECT_NEAR(f0 / fs, 1.0, 0.02);
+  EXPECT_EQ(rb1, 0);
+  EXPECT_EQ(rb0, 2 * 2999);
+}
