@@ -51,6 +51,10 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
   peratom_freq = 1;
   array_atom = nullptr;
 
+  // default geometry cache: 0.1 dx moves the settling velocity of a natural grain by 0.27 % and the
+  // force on a resting bed under flow by 0.3 % against rebuilding every step, and leaves 1.3 of 1000
+  // resting grains rebuilt per step (docs/coupling.md, "Geometry cache")
+  options_.cache_tolerance = 0.1;
   int iarg = 3;
   auto need = [&](int n) {
     if (iarg + n > narg) fail_all(std::string("Fix lbm/couple: missing value after ") + arg[iarg]);

@@ -171,7 +171,8 @@ def test_multisphere_union_equal_to_sphere_settles_like_the_sphere(liggghts_lbm,
 ASYMMETRIC_BODY = "0 0 0 0.002  0.0018 0.0006 0 0.0014  -0.0012 -0.0008 0.0008 0.0012"
 
 
-def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run: int, thermo: int) -> Path:
+def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run: int, thermo: int,
+                 couple: str = "shrink 0 buoyancy yes") -> Path:
     """Continue a written restart (body already inserted) with fluid + coupling."""
     text = "\n".join([
         "units si", "atom_style sphere", "atom_modify map array sort 0 0", "boundary f f f", "newton off",
@@ -183,7 +184,7 @@ def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run:
         "fix m4 all property/global coefficientFriction peratomtypepair 1 0.5",
         "pair_style gran model hertz tangential history", "pair_coeff * *", "timestep 2.5e-5",
         f"fix grav all gravity {G} vector 0 0 -1", f"fix fl all lbm/fluid {FLUID}",
-        "fix cpl all lbm/couple fluid fl shrink 0 buoyancy yes",
+        f"fix cpl all lbm/couple fluid fl {couple}",
         "fix ms all multisphere allow_group_and_set yes", "variable t equal time",
         "variable vz equal vz[1]", "variable zz equal z[1]",
         "thermo_style custom step v_t v_zz v_vz " + " ".join(f"f_cpl[{k}]" for k in list(range(1, 13)) + [14, 15, 16, 17]),
@@ -239,31 +240,46 @@ def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path
         assert np.max(np.abs(res[1][1:, COL["tx"]])) + np.max(np.abs(res[1][1:, COL["ty"]])) > 0
 
 
-def test_restart_continues_the_coupled_run_bitwise(liggghts_lbm, tmp_path):
+@pytest.mark.parametrize("tolerance", [0.0, 0.1])
+def test_restart_continues_the_coupled_run(liggghts_lbm, tmp_path, tolerance):
     """400 LBM steps straight == 200 steps, write_restart, read_restart, 200
     steps (on 2 ranks): the fluid populations (fix lbm/fluid), the held and
     previous-step forces and the last step's solid nodes (fix lbm/couple) are
-    in the restart file, so the continued run repeats the straight one."""
+    in the restart file, so the continued run repeats the straight one: bitwise
+    (to the 12 printed digits) with geometry_tolerance 0; with the default 0.1
+    the geometry cache is not in the file, the first step after the restart
+    rebuilds the body at its current position, and the run continues within
+    the cache's error (docs/coupling.md, "Restart")."""
+    couple = f"shrink 0 buoyancy yes geometry_tolerance {tolerance:g}"
     d = tmp_path / "insert"
     d.mkdir()
     run(liggghts_lbm, write_deck(d, "insert.in", multisphere=True,
                                  body=multisphere_body(ASYMMETRIC_BODY, 3, half_width=2e-4), run=0,
                                  thermo=1, post="write_restart body.restart\n"))
-    straight = run_thermo(liggghts_lbm, restart_deck(d, "straight.in", d / "body.restart", "1 1 1", 4000, 500))
-    first = restart_deck(d, "first.in", d / "body.restart", "1 1 1", 2000, 500)
+    straight = run_thermo(liggghts_lbm, restart_deck(d, "straight.in", d / "body.restart", "1 1 1", 4000, 500,
+                                                     couple))
+    first = restart_deck(d, "first.in", d / "body.restart", "1 1 1", 2000, 500, couple)
     first.write_text(first.read_text() + "write_restart mid.restart\n")
     run(liggghts_lbm, first)
-    cont = run_thermo(liggghts_lbm, restart_deck(d, "cont.in", d / "mid.restart", "2 1 1", 2000, 500), np_=2)
+    cont = run_thermo(liggghts_lbm, restart_deck(d, "cont.in", d / "mid.restart", "2 1 1", 2000, 500, couple),
+                      np_=2)
     rows = {int(r[0]): r for r in straight}
     common = [r for r in cont if int(r[0]) in rows]  # steps 2500, 3000, 3500, 4000, 4001
     assert len(common) >= 5 and int(common[-1][0]) == int(straight[-1, 0])
-    for r in common:  # every printed row after the restart equals the straight run's
+    exact = tolerance == 0.0
+    for r in common:  # every printed row after the restart equals (or, cached, follows) the straight run's
         ref = rows[int(r[0])]
-        for key in ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz", "links", "uncovered", "covered"):
+        keys = ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz", "links", "uncovered", "covered") if exact else \
+            ("z", "vz", "fz")
+        for key in keys:
             # force/torque components relative to the largest one (2 ranks sum in another order)
             group = {"f": ("fx", "fy", "fz"), "t": ("tx", "ty", "tz")}.get(key[0], (key,))
             scale = max(max(abs(ref[COL[k]]) for k in group), 1e-30)
-            assert abs(r[COL[key]] - ref[COL[key]]) <= 1e-10 * scale, (key, int(r[0]), r[COL[key]], ref[COL[key]])
+            if exact:
+                bound = 1e-10 * scale
+            else:  # position within 1e-3 dx (dx = 0.5 mm), velocity and force within 1 % and 5 %
+                bound = {"z": 5e-7, "vz": 1e-2 * scale, "fz": 5e-2 * scale}[key]
+            assert abs(r[COL[key]] - ref[COL[key]]) <= bound, (key, int(r[0]), r[COL[key]], ref[COL[key]])
 
 
 def test_shrink_only_changes_the_fluid_view(liggghts_lbm, tmp_path):

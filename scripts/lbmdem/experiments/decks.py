@@ -384,6 +384,9 @@ class FluidSpec:
     # population storage of fix lbm/fluid: "double" (the fix's default) or "single" (float storage and
     # arithmetic, 1.7-2.2x faster; settling and drag equal to 1e-5, docs/lbm_core.md "Precision")
     precision: str = "double"
+    # lbm/couple geometry_tolerance (dx): bodies keep their solid nodes and links until they move this far
+    # (docs/coupling.md, "Geometry cache"); None = the fix's default (0.1), 0 = rebuild every body every step
+    geometry_tolerance: float | None = None
     vtk_every: int = 0
     profile_every: int = 0
 
@@ -420,6 +423,8 @@ class FluidSpec:
         extra = "" if self.interpolation == "bouzidi" else f" interpolation {self.interpolation}"
         if self.mass_conserving and self.interpolation == "bouzidi":
             extra += " mass_conserving yes"
+        if self.geometry_tolerance is not None:
+            extra += f" geometry_tolerance {self.geometry_tolerance:g}"
         return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes{extra}"
 
 
