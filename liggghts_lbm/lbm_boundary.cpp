@@ -164,7 +164,7 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
         // per-link code
         const std::ptrdiff_t to2 = (f % 2 ? -1 : 1) * stride[d];  // node 2 along the inward normal
         const bool navier = ft == FaceType::kNavierSlip;
-        constexpr int kRow = 64;
+        constexpr int kRow = 256;
         double r1[kRow], j1[3][kRow], r2[kRow], j2[3][kRow], uw[3][kRow];
         for (int x0 = 0; x0 < w; x0 += kRow) {
           const int m = std::min(kRow, w - x0);

@@ -148,5 +148,7 @@ def test_no_sphere_outside_irregular_grain(gravel_sh_dir):
     fit = greedy_spheres(g.mask, n_spheres=20)
     assert len(fit.radii) == 20
     assert_inside(g.mask, fit)
-    assert np.all(np.diff(fit.gains) <= 0) or True  # gains need not be monotone (sizes differ)
+    # coverage is submodular, so the greedy's gains (voxels newly covered by each sphere) never grow;
+    # the lazy evaluation (stale gains are upper bounds, Minoux 1978) must give the same sequence
+    assert np.all(np.diff(fit.gains) <= 0), fit.gains
     assert (fit.covered & ~g.mask).sum() == 0
