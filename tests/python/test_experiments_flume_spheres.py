@@ -101,3 +101,33 @@ def test_flume_with_template_batches_fills_batch_by_batch(tmp_path, liggghts_lbm
     assert sum(int(n) for n, _ in loops) == d.steps
     s = pipelines.body_series(d)
     assert s["x"].shape[1] == 5 and sorted(set(int(v) for v in s["type"])) <= [1, 2, 3, 4, 5]
+
+
+@pytest.mark.liggghts
+def test_interrupted_flume_run_resumes_to_the_uninterrupted_result(tmp_path, liggghts_lbm):
+    """The main run writes a restart file every 0.004 s here; a run killed after its second one and
+    continued with ``resume_deck`` (in.resume, the newest complete restart) ends where the straight run
+    ends: same bodies, positions and velocities to the dumps' 6 digits (geometry_tolerance 0, whose
+    restart is bitwise), and the older restart files are pruned to two."""
+    from lbmdem.experiments import runner
+
+    def deck(folder):
+        fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5, bulk_tau=1.0, geometry_tolerance=0.0)
+        return decks.flume_deck(folder, [], fl, 0.05, n_grains=6, L=0.03, W=0.011, H=0.05, sim_time=0.03,
+                                sphere_diameter=4e-3, rho_s=2500.0, dump_body_every_s=0.002, checkpoint_every_s=0.004)
+
+    straight, broken = deck(tmp_path / "straight"), deck(tmp_path / "broken")
+    ck = int(straight.meta["checkpoint_every_steps"])
+    assert ck > 0 and (straight.folder / "in.resume").is_file()
+    r = runner.run_deck(straight, liggghts_lbm, progress=False)
+    assert r.returncode == 0, r.log.read_text()[-3000:]
+    assert len(runner.restart_files(straight.folder)) == 2  # pruned to the two newest
+    r = runner.run_deck(broken, liggghts_lbm, progress=False, stop_after_step=2 * ck + 1)
+    assert r.returncode != 0 and r.last_step < straight.steps  # killed part-way
+    r = runner.resume_deck(broken, liggghts_lbm, progress=False)
+    assert r.returncode == 0, r.log.read_text()[-3000:]
+    assert r.log.name.startswith("log.run.resume.")
+    a, b = pipelines.body_series(straight), pipelines.body_series(broken)
+    assert a["t"][-1] == b["t"][-1] and np.array_equal(a["ids"], b["ids"])
+    np.testing.assert_array_equal(a["x"][-1], b["x"][-1])
+    np.testing.assert_array_equal(a["v"][-1], b["v"][-1])

@@ -261,6 +261,18 @@ def cmd_flume(args: argparse.Namespace) -> int:
     from lbmdem.experiments.pipelines import analyse_flume
     from lbmdem.experiments.scales import params
 
+    if args.resume:
+        from lbmdem.experiments.decks import Deck
+        from lbmdem.experiments.runner import find_executable, resume_deck
+
+        d = Deck.load(args.resume)
+        res = resume_deck(d, Path(args.exe) if args.exe else find_executable("lbm"), args.np)
+        print(f"{d.folder}: exit {res.returncode} after {res.wall_s:.0f} s (log {res.log})")
+        if res.returncode:
+            return res.returncode
+        r = analyse_flume(d.folder, t_average_from=params(args.scale, "flume")["t_average_from"])
+        print(f"S = {r['slope']}: tau* = {r['tau_star']:.4f}, q* = {r['q_star']:.4g}")
+        return 0
     decks = _flume_decks(args)
     if not args.run:
         return 0
@@ -481,6 +493,9 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="store_true", help="all slopes of the scale")
     p.add_argument("--sk", type=float, help="shrinkage coefficient (default the scale's calibrated 0.70)")
     p.add_argument("--spheres", action="store_true", help="glass-sphere reference flume")
+    p.add_argument("--resume", metavar="RUN_DIR",
+                   help="continue the run in RUN_DIR (a flume deck folder) from its newest complete restart file "
+                        "(the main run writes one every 0.5 s simulated), then analyse it")
     p.add_argument("--interpolation", choices=("bouzidi", "simple"),
                    help="lbm/couple link rule (default the scale's, see scales.py and docs/experiments.md)")
     p.add_argument("--bulk-tau", type=float,

@@ -438,10 +438,14 @@ def check_lattice(lengths: Sequence[float], dx: float, what: str) -> None:
 
 
 def _dem_header(box: Sequence[float], boundary: str, n_types: int, contact: Contact, dt: float, neighbor: float,
-                gravity: Sequence[float]) -> str:
+                gravity: Sequence[float], restart: str | None = None) -> str:
+    """Header of a deck: atom style, box (or ``read_restart {restart}``), materials, time step, gravity."""
     x0, x1, y0, y1, z0, z1 = box
     g = math.sqrt(sum(v * v for v in gravity))
     gv = " ".join(f"{v / g:.10g}" for v in gravity)
+    box_lines = (f"read_restart {restart}" if restart is not None else
+                 f"region domain block {x0:g} {x1:g} {y0:g} {y1:g} {z0:g} {z1:g} units box\n"
+                 f"create_box {n_types} domain")
     return f"""shell mkdir post
 atom_style sphere
 atom_modify map array sort 0 0
@@ -449,8 +453,7 @@ boundary {boundary}
 newton off
 communicate single vel yes
 units si
-region domain block {x0:g} {x1:g} {y0:g} {y1:g} {z0:g} {z1:g} units box
-create_box {n_types} domain
+{box_lines}
 neighbor {neighbor:g} bin
 neigh_modify delay 0
 {_materials(n_types, contact)}
@@ -513,12 +516,18 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
                n_grains: int = 1000, L: float = 0.12, W: float = 10.5e-3, H: float = 0.15, max_uses: int = 2,
                sim_time: float = 40.0, dt: float | None = None, navier_slip: float | None = None,
                dump_body_every_s: float = 0.01, dump_atom_every_s: float = 1.0, contact: Contact | None = None,
-               seed: int = 1, sphere_diameter: float | None = None, rho_s: float = RHO_S) -> Deck:
+               seed: int = 1, sphere_diameter: float | None = None, rho_s: float = RHO_S,
+               checkpoint_every_s: float = 0.5) -> Deck:
     """Narrow periodic flume (paper 3.1) driven by the downslope component of the tilted gravity.
 
     slope S = tan(theta): gravity = g (sin theta, 0, -cos theta).  Grains start
     spread through the domain at rest in still water.  ``sphere_diameter``
     replaces the library by glass spheres of that diameter (reference flume).
+
+    Once the grains are in, the main run writes a restart file (fluid and coupling included) every
+    ``checkpoint_every_s`` of simulated time into ``restart/flume.<step>.restart``; ``in.resume``
+    continues the run from one of them (``-var restart_file FILE -var resume_tag STEP``;
+    ``lbmdem experiments flume --resume FOLDER`` picks the newest complete one).
     """
     folder = Path(folder)
     (folder / "post").mkdir(parents=True, exist_ok=True)
@@ -592,13 +601,20 @@ label fill_done{tag}
     for k in range(1, nb):
         fill += f"# template batch {k + 1} of {nb}\n{batches[k][0]}\n{insert(k)}\n{fill_loop(k)}"
     what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
+    walls = "\n".join(f"fix {name} all wall/gran model hooke/stiffness tangential history primitive type 1 {plane} "
+                       "absolute_damping on" for name, plane in (("side0", "yplane 0.0"), ("side1", f"yplane {W:g}"),
+                                                                 ("floor", "zplane 0.0"), ("lid", f"zplane {H:g}")))
+    checkpoint = ""
+    ck = 0
+    if checkpoint_every_s > 0:
+        every_lbm = max(int(round(fl.dt_lbm(dt) / dt)), 1)  # a restart at an LBM step
+        ck = max(int(round(checkpoint_every_s / dt / every_lbm)), 1) * every_lbm
+        checkpoint = (f"# a restart file every {ck} steps ({ck * dt:g} s): in.resume continues from any of them\n"
+                      f"shell mkdir restart\nrestart {ck} restart/flume.*.restart\n")
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
 {_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec)}
-fix side0 all wall/gran model hooke/stiffness tangential history primitive type 1 yplane 0.0 absolute_damping on
-fix side1 all wall/gran model hooke/stiffness tangential history primitive type 1 yplane {W:g} absolute_damping on
-fix floor all wall/gran model hooke/stiffness tangential history primitive type 1 zplane 0.0 absolute_damping on
-fix lid all wall/gran model hooke/stiffness tangential history primitive type 1 zplane {H:g} absolute_damping on
+{walls}
 
 {fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
               "gravity_from grav downslope x", dem_dt=dt)}
@@ -612,16 +628,38 @@ thermo_style custom step atoms ke cpu
 thermo {max(eb * 10, 1)}
 run 1
 {dumps}
-{fill}run {steps + 1} upto
+{fill}{checkpoint}run {steps + 1} upto
 """
     inp = folder / "in.flume"
     inp.write_text(deck)
+    # the same run continued from a restart file of its main part (every fix with its ID, so that
+    # LIGGGHTS hands each its restart state; new profile file, the dumps carry their step)
+    fluid_resume = fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
+                                "gravity_from grav downslope x", dem_dt=dt).replace(
+                                    "post/profile.txt", "post/profile.${resume_tag}.txt")
+    resume = f"""# Continues in.flume from one of its restart files:
+#   liggghts_lbm -in in.resume -var restart_file restart/flume.STEP.restart -var resume_tag STEP
+# (lbmdem experiments flume --resume FOLDER picks the newest complete one)
+{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, restart="${restart_file}")}
+{walls}
+
+{fluid_resume}
+
+{integrate}
+{fl.couple_fix()}
+thermo_style custom step atoms ke cpu
+thermo {max(eb * 10, 1)}
+{dumps}
+{checkpoint}run {steps + 1} upto
+"""
+    (folder / "in.resume").write_text(resume)
     nodes = int(round(L / fluid.dx) * (round(W / fluid.dx) + 1) * (round(H / fluid.dx) + 1))
     d = Deck(folder, inp, steps + 1, dt, {"atoms": "post/atoms.*.dump", "bodies": "post/bodies.*.dump",
                                           "profile": "post/profile.txt"},
              {"experiment": "flume", "slope": slope, "n_grains": n_grains, "L": L, "W": W, "H": H, "dx": fluid.dx,
               "Sk": fluid.shrink, "templates": info, "d_mean": d_mean, "sim_time": sim_time, "lattice_nodes": nodes,
               "navier_slip": b, "rho_s": rho_s, "spheres": sphere_diameter is not None,
-              "n_spheres_total": n_spheres_total})
+              "n_spheres_total": n_spheres_total, "resume": "in.resume",
+              "checkpoint_every_steps": ck})
     d.write_meta()
     return d

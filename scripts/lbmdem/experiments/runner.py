@@ -3,7 +3,10 @@
 ``run_deck`` starts ``[mpirun -np N] EXE -in in.x`` in the deck folder, writes
 its output to ``log.run`` and advances a tqdm bar from the step number in the
 first column of the thermo lines (the deck's total step count comes from
-deck.json), so the ETA is the bar's.  ``measure_step_time`` reads the CPU
+deck.json), so the ETA is the bar's; the bar also shows the simulated time.
+Decks that write restart files (the flume: ``restart/flume.<step>.restart``)
+keep the two newest complete ones; ``resume_deck`` continues such a run from
+the newest complete one with the deck's ``in.resume``.  ``measure_step_time`` reads the CPU
 column and atom counts of a finished log to give microseconds per
 sphere-step, the DEM cost figure used by ``estimate_cost``.
 """
@@ -49,24 +52,63 @@ class RunResult:
     last_step: int
 
 
+RESTART_RE = re.compile(r"\.(\d+)\.restart$")
+
+
+def restart_files(folder: Path) -> list[tuple[int, Path]]:
+    """(step, path) of the restart files a run wrote into ``folder/restart``, oldest first."""
+    out = []
+    for p in (Path(folder) / "restart").glob("*.restart"):
+        m = RESTART_RE.search(p.name)
+        if m:
+            out.append((int(m.group(1)), p))
+    return sorted(out)
+
+
+def latest_complete_restart(folder: Path, last_step: int) -> tuple[int, Path] | None:
+    """The newest restart file that is complete: LIGGGHTS writes the restart of step k before the
+    thermo output of that step, so a file is complete once the run printed a later step, or a newer
+    file exists."""
+    files = restart_files(folder)
+    for k in range(len(files) - 1, -1, -1):
+        step, path = files[k]
+        if k < len(files) - 1 or last_step > step:
+            return step, path
+    return None
+
+
+def _prune_restarts(folder: Path, last_step: int, keep: int = 2) -> None:
+    files = restart_files(folder)
+    complete = [f for k, f in enumerate(files) if k < len(files) - 1 or last_step > f[0]]
+    for _, path in complete[:-keep]:
+        path.unlink(missing_ok=True)
+
+
 def run_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: bool = True, mpirun: str = "mpirun",
-             extra: Sequence[str] = (), timeout: float | None = None) -> RunResult:
-    """Run a deck in its folder with a progress bar (tqdm) fed by the thermo output."""
+             extra: Sequence[str] = (), timeout: float | None = None, input_name: str | None = None,
+             log_name: str = "log.run", first_step: int = 0, stop_after_step: int | None = None) -> RunResult:
+    """Run a deck in its folder with a progress bar (tqdm) fed by the thermo output.
+
+    ``input_name``/``first_step``: another input of the deck folder (``in.resume``) and the step it
+    starts from; ``stop_after_step``: kill the run once it printed a later step (for tests of
+    interrupted runs)."""
     exe = exe or find_executable("stock" if deck.meta.get("experiment") == "repose" else "auto")
-    cmd = [str(exe), "-in", deck.input.name, "-log", "log.liggghts", *extra]
+    cmd = [str(exe), "-in", input_name or deck.input.name, "-log", "log.liggghts" if log_name == "log.run"
+           else log_name.replace("log.run", "log.liggghts"), *extra]
     if shutil.which("stdbuf"):  # line-buffered stdout, so the bar moves with every thermo line
         cmd = ["stdbuf", "-oL", *cmd]
     if np_ > 1:
         cmd = [mpirun, "-np", str(np_), *cmd]
-    log = deck.folder / "log.run"
+    log = deck.folder / log_name
     t0 = time.time()
-    last = 0
+    last = first_step
+    checkpoints = int(deck.meta.get("checkpoint_every_steps", 0) or 0)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=deck.steps, unit="step", desc=deck.folder.name, file=sys.stderr, dynamic_ncols=True,
-                   mininterval=1.0)
+        bar = tqdm(total=deck.steps, initial=min(first_step, deck.steps), unit="step", desc=deck.folder.name,
+                   file=sys.stderr, dynamic_ncols=True, mininterval=1.0)
     with open(log, "w") as fh:
         proc = subprocess.Popen(cmd, cwd=deck.folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 bufsize=1)
@@ -79,7 +121,14 @@ def run_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: bool =
                     step = int(m.group(1))
                     if bar is not None and step > last:
                         bar.update(min(step, deck.steps) - min(last, deck.steps))
+                        bar.set_postfix_str(f"t = {step * deck.dt:.4g} of {deck.steps * deck.dt:.4g} s simulated",
+                                            refresh=False)
                     last = max(last, step)
+                    if checkpoints:
+                        _prune_restarts(deck.folder, last)
+                    if stop_after_step is not None and last > stop_after_step:
+                        proc.kill()
+                        break
                 elif line.startswith("ERROR") and bar is not None:
                     bar.write(line.rstrip())
                 if timeout is not None and time.time() - t0 > timeout:
@@ -90,6 +139,28 @@ def run_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: bool =
             if bar is not None:
                 bar.close()
     return RunResult(rc, time.time() - t0, log, last)
+
+
+def resume_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: bool = True,
+                stop_after_step: int | None = None) -> RunResult:
+    """Continue an interrupted run of ``deck`` from its newest complete restart file with the deck's
+    ``in.resume`` (output to ``log.run.resume.<step>``)."""
+    resume = deck.meta.get("resume")
+    if not resume or not (deck.folder / str(resume)).is_file():
+        raise FileNotFoundError(f"{deck.folder}: the deck has no resume input (regenerate it)")
+    last = 0
+    for log in deck.folder.glob("log.run*"):
+        for line in log.read_text(errors="replace").splitlines():
+            m = THERMO_RE.match(line)
+            if m:
+                last = max(last, int(m.group(1)))
+    found = latest_complete_restart(deck.folder, last)
+    if found is None:
+        raise FileNotFoundError(f"{deck.folder}: no complete restart file in {deck.folder / 'restart'}")
+    step, path = found
+    extra = ["-var", "restart_file", str(path.relative_to(deck.folder)), "-var", "resume_tag", str(step)]
+    return run_deck(deck, exe, np_, progress, extra=extra, input_name=str(resume), log_name=f"log.run.resume.{step}",
+                    first_step=step, stop_after_step=stop_after_step)
 
 
 def measure_step_time(log: str | Path) -> dict[str, float]:
