@@ -4,7 +4,7 @@
 The paper flume (240 x 21 x 300 nodes at dx = 0.5 mm, periodic in x, Navier side walls, no-slip
 floor, free-slip lid, tilted gravity S = 0.05, TRT + LES + bulk viscosity as the shipped decks run)
 with a packed bed of grains of the shipped library (multisphere_templates/) at rest on its floor.
-The bed is prepared once by a dry DEM run (about 10 minutes on 2 cores for 1000 grains) and cached
+The bed is prepared once by a dry DEM run (about 5 minutes for 1000 grains) and cached
 as a LIGGGHTS restart file; every configuration then reads it, adds fix lbm/fluid and
 fix lbm/couple and times a few hundred LBM steps (10 DEM sub-steps each) after a spin-up, against
 the fluid alone on the same lattice in the same run (no lbm/couple, the bed still in the DEM).
