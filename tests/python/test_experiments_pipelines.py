@@ -211,6 +211,25 @@ def test_read_profile_and_lbm_speed(tmp_path):
     assert sp["lbm_steps"] == 200 and sp["mlups_per_core"] == pytest.approx(1000 * 200 / 2.0 / 1e6)
 
 
+def test_profile_of_a_resumed_run_joins_its_files(tmp_path):
+    """An interrupted run printed blocks at 100, 200, 300 before it was killed; resumed from its restart
+    at step 200, it writes profile.200.txt (300, 400): the blocks are 100, 200 of the first file and
+    300, 400 of the resumed one (the first file's 300 came after the restart and is superseded)."""
+    def write(name, blocks):
+        lines = ["# profile"]
+        for step, u in blocks:
+            lines += [f"# lbm_step {step // 10} timestep {step}", f"0 0.00025 {u} 0 0 1000 12"]
+        (tmp_path / name).write_text("\n".join(lines) + "\n")
+
+    write("profile.txt", [(100, 1.0), (200, 2.0), (300, 99.0)])
+    write("profile.200.txt", [(300, 3.0), (400, 4.0)])
+    blocks = pipelines.read_profile_blocks(tmp_path / "profile.txt")
+    assert [b[0] for b in blocks] == [100, 200, 300, 400]
+    assert [float(b[1][0, 2]) for b in blocks] == [1.0, 2.0, 3.0, 4.0]
+    write("profile.350.txt", [(400, 5.0)])  # a second resume, from step 350
+    assert [float(b[1][0, 2]) for b in pipelines.read_profile_blocks(tmp_path / "profile.txt")] == [1, 2, 3, 5]
+
+
 @pytest.mark.liggghts
 def test_batched_templates_with_exact_masses_map_bodies_to_their_templates(tmp_path, repo, liggghts_stock,
                                                                             monkeypatch):

@@ -293,8 +293,25 @@ def read_profile_blocks(path: str | Path) -> list[tuple[int, np.ndarray]]:
     The file holds blocks headed ``# lbm_step S timestep T`` of lines
     ``index position ux uy uz rho fluid_nodes``; each block's rows are returned
     as an (n, 7) array in that column order.  A missing file gives no blocks.
+    A run continued from restart files (``in.resume``) writes ``<stem>.<STEP>.<suffix>``
+    beside the file, STEP the restart's step: those are joined in, each replacing the blocks of the
+    earlier files after its STEP (written by the interrupted run past its last restart).
     """
     p = Path(path)
+    parts = []
+    for q in p.parent.glob(f"{p.stem}.*{p.suffix}"):
+        mid = q.name[len(p.stem) + 1:len(q.name) - len(p.suffix)]
+        if mid.isdigit():
+            parts.append((int(mid), q))
+    if not parts:
+        return _profile_file_blocks(p)
+    out = _profile_file_blocks(p)
+    for start, q in sorted(parts):
+        out = [b for b in out if b[0] <= start] + [b for b in _profile_file_blocks(q) if b[0] > start]
+    return out
+
+
+def _profile_file_blocks(p: Path) -> list[tuple[int, np.ndarray]]:
     if not p.exists():
         return []
     blocks: list[tuple[int, list[list[float]]]] = []
