@@ -17,7 +17,7 @@ foreach(name test_lbm_flow test_coupling_bouzidi test_coupling_contact test_coup
 endforeach()
 
 # ---- MPI tests (halo exchange, block decomposition, VTK output) ------------
-# Owner: parallel/HPC engineer. Each mpi_test_*.cpp listed here has its own
+# Each mpi_test_*.cpp listed here has its own
 # main() (MPI_Init + gtest) and runs under mpirun with 1, 2 and 4 ranks
 # (--oversubscribe: CI has 2 cores). Not picked up by the test_*.cpp glob.
 set(LBM_MPI_TESTS mpi_test_halo mpi_test_vtk)
