@@ -36,7 +36,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(REPO / "scripts"))
 
-from lbmdem.experiments.decks import Contact, FluidSpec, _dem_header, _templates_block  # noqa: E402
+from lbmdem.experiments.decks import Contact, _dem_header, _templates_block, flume_walls  # noqa: E402
 from lbmdem.experiments.library import choose, filter_sizes, load_library, primes_above  # noqa: E402
 
 L, W, H = 0.12, 10.5e-3, 0.15  # the paper flume [m]
@@ -71,13 +71,6 @@ def gravity() -> tuple[float, float, float]:
     return (9.81 * math.sin(th), 0.0, -9.81 * math.cos(th))
 
 
-def walls(lid: float) -> str:
-    return "\n".join(
-        f"fix {name} all wall/gran model hooke/stiffness tangential history primitive type 1 {plane} absolute_damping on"
-        for name, plane in (("side0", "yplane 0.0"), ("side1", f"yplane {W:g}"), ("floor", "zplane 0.0"),
-                            ("lid", f"zplane {lid:g}")))
-
-
 def bed_deck(folder: Path, n_grains: int, seed: int = 1) -> str:
     """Dry preparation of the bed: the grains are inserted at rest in stacked slabs of a tall box
     (one slab per batch of templates, so that LIGGGHTS' template init stays small), fall and
@@ -106,7 +99,7 @@ unfix pdd
 """ + "\n".join(f"unfix pt{k}" for k in range(1, len(part) + 1)))
     return f"""# Dry bed preparation for benchmarks/bench_coupled_flume.py: {n_grains} grains of the shipped library
 {_dem_header((0.0, L, 0.0, W, 0.0, top), "p f f", 1, Contact(), PREP_DT, 1.0e-3, gravity())}
-{walls(top)}
+{flume_walls(W, top)}
 fix integr all multisphere allow_group_and_set yes
 thermo_style custom step atoms ke cpu
 thermo 5000
@@ -117,7 +110,7 @@ variable zmax equal bound(all,zmax)
 print "bed top sphere z ${{zmax}}"
 unfix lid
 change_box all z final 0 {H:g} units box
-{walls(H).splitlines()[-1]}
+{flume_walls(W, H).splitlines()[-1]}
 run 5000
 print "bed top sphere z ${{zmax}}"
 write_restart bed.restart
@@ -171,7 +164,7 @@ def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, t
         head += [f"read_restart {restart}"]
     # materials, pair style, timestep, gravity (everything of the header after create_box)
     body += mats.split("create_box 1 domain\n", 1)[1].splitlines()
-    body += walls(H).splitlines()
+    body += flume_walls(W, H).splitlines()
     if fluid:
         body.append(FLUID.format(u0=u0))
     if restart is not None:

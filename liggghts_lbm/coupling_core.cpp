@@ -581,7 +581,7 @@ void ParticleCoupling::links(FluidContext &ctx) {
       while (next_dirty < dirty_.size() && dirty_[next_dirty] <= b) ++next_dirty;
       if (next_dirty < dirty_.size()) prefetch_types(dirty_[next_dirty]);
       const auto tg0 = Clock::now();
-      link_geometry(ctx, b);
+      link_geometry(ctx, b, nbr);
       geometry_seconds += seconds_since(tg0);
       bc.built = true;
     }
@@ -595,13 +595,11 @@ void ParticleCoupling::links(FluidContext &ctx) {
 
 // Links of body b (rebuilt this step): every link from an owned fluid node to
 // one of b's solid cells, with its exact q and lever arm.
-void ParticleCoupling::link_geometry(FluidContext &ctx, int b) {
+void ParticleCoupling::link_geometry(FluidContext &ctx, int b, const std::ptrdiff_t nbr[]) {
   Lattice &lat = ctx.lattice;
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
   const bool interp = options_.interpolated;
   const std::uint8_t *type = lat.node_type();
-  std::ptrdiff_t nbr[kQ];
-  for (int i = 0; i < kQ; ++i) nbr[i] = lat.neighbour_offset(i);
   BodyCache &bc = cache_[b];
   bc.links.clear();
   const Body &bd = bodies_[b];

@@ -188,7 +188,7 @@ class ParticleCoupling : public CouplingHook {
   void refill(FluidContext &ctx);
   void add_force_torque(int body, const double f[3], const double r[3]);
   void links(FluidContext &ctx);
-  void link_geometry(FluidContext &ctx, int body);
+  void link_geometry(FluidContext &ctx, int body, const std::ptrdiff_t nbr[]);
   void link_populations(FluidContext &ctx, int body, const std::ptrdiff_t nbr[]);
 
   CouplingOptions options_;

@@ -78,6 +78,22 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
   return r;
 }
 
+// Forces and torques of the cached run equal the uncached ones to round-off
+// (1e-11 of the largest), and exactly grain 0 and its neighbour are rebuilt
+// at every jump.
+void expect_round_off_equal_with_jump_rebuilds(const SceneRun &ref, const SceneRun &cached, int steps, int period) {
+  double fmax = 0.0, tmax = 0.0;
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    fmax = std::max(fmax, std::fabs(ref.force[k]));
+    tmax = std::max(tmax, std::fabs(ref.torque[k]));
+  }
+  for (std::size_t k = 0; k < ref.force.size(); ++k) {
+    ASSERT_NEAR(ref.force[k], cached.force[k], 1e-11 * fmax) << "force entry " << k;
+    ASSERT_NEAR(ref.torque[k], cached.torque[k], 1e-11 * tmax) << "torque entry " << k;
+  }
+  for (int t = 1; t < steps; ++t) ASSERT_EQ(cached.rebuilt[t], t % period == 0 ? 2 : 0) << "step " << t;
+}
+
 }  // namespace
 
 TEST(CouplingCache, StaticBodiesGiveBitwiseTheUncachedResult) {
@@ -119,16 +135,7 @@ TEST(CouplingCache, SphereOrderChangingEveryStepChangesOnlyTheSummationOrder) {
   const int steps = 300, period = 10;
   const SceneRun ref = run_scene(0.0, steps, 0.37, period, true);
   const SceneRun cached = run_scene(0.1, steps, 0.37, period, true);
-  double fmax = 0.0, tmax = 0.0;
-  for (std::size_t k = 0; k < ref.force.size(); ++k) {
-    fmax = std::max(fmax, std::fabs(ref.force[k]));
-    tmax = std::max(tmax, std::fabs(ref.torque[k]));
-  }
-  for (std::size_t k = 0; k < ref.force.size(); ++k) {
-    ASSERT_NEAR(ref.force[k], cached.force[k], 1e-11 * fmax) << "force entry " << k;
-    ASSERT_NEAR(ref.torque[k], cached.torque[k], 1e-11 * tmax) << "torque entry " << k;
-  }
-  for (int t = 1; t < steps; ++t) ASSERT_EQ(cached.rebuilt[t], t % period == 0 ? 2 : 0) << "step " << t;
+  expect_round_off_equal_with_jump_rebuilds(ref, cached, steps, period);
 }
 
 TEST(CouplingCache, BodyWrappedAcrossThePeriodicBoxIsRebuiltAtItsCurrentImage) {
@@ -139,16 +146,7 @@ TEST(CouplingCache, BodyWrappedAcrossThePeriodicBoxIsRebuiltAtItsCurrentImage) {
   const int steps = 300, period = 10;
   const SceneRun ref = run_scene(0.0, steps, 0.37, period, false, true);
   const SceneRun cached = run_scene(0.1, steps, 0.37, period, false, true);
-  double fmax = 0.0, tmax = 0.0;
-  for (std::size_t k = 0; k < ref.force.size(); ++k) {
-    fmax = std::max(fmax, std::fabs(ref.force[k]));
-    tmax = std::max(tmax, std::fabs(ref.torque[k]));
-  }
-  for (std::size_t k = 0; k < ref.force.size(); ++k) {
-    ASSERT_NEAR(ref.force[k], cached.force[k], 1e-11 * fmax) << "force entry " << k;
-    ASSERT_NEAR(ref.torque[k], cached.torque[k], 1e-11 * tmax) << "torque entry " << k;
-  }
-  for (int t = 1; t < steps; ++t) ASSERT_EQ(cached.rebuilt[t], t % period == 0 ? 2 : 0) << "step " << t;
+  expect_round_off_equal_with_jump_rebuilds(ref, cached, steps, period);
 }
 
 TEST(CouplingCache, JitterBelowTheToleranceKeepsTheForceOnRestingGrains) {

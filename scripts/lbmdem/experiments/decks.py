@@ -512,6 +512,13 @@ run {steps}
     return d
 
 
+def flume_walls(W: float, H: float) -> str:
+    """The flume's four granular walls: side walls at y = 0 and W, floor, lid at z = H."""
+    return "\n".join(f"fix {name} all wall/gran model hooke/stiffness tangential history primitive type 1 {plane} "
+                      "absolute_damping on" for name, plane in (("side0", "yplane 0.0"), ("side1", f"yplane {W:g}"),
+                                                                ("floor", "zplane 0.0"), ("lid", f"zplane {H:g}")))
+
+
 def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: FluidSpec, slope: float,
                n_grains: int = 1000, L: float = 0.12, W: float = 10.5e-3, H: float = 0.15, max_uses: int = 2,
                sim_time: float = 40.0, dt: float | None = None, navier_slip: float | None = None,
@@ -601,9 +608,9 @@ label fill_done{tag}
     for k in range(1, nb):
         fill += f"# template batch {k + 1} of {nb}\n{batches[k][0]}\n{insert(k)}\n{fill_loop(k)}"
     what = f"glass spheres (d = {d_mean:g} m)" if spheres else "multisphere gravel"
-    walls = "\n".join(f"fix {name} all wall/gran model hooke/stiffness tangential history primitive type 1 {plane} "
-                       "absolute_damping on" for name, plane in (("side0", "yplane 0.0"), ("side1", f"yplane {W:g}"),
-                                                                 ("floor", "zplane 0.0"), ("lid", f"zplane {H:g}")))
+    walls = flume_walls(W, H)
+    fluid_fix = fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
+                             "gravity_from grav downslope x", dem_dt=dt)
     checkpoint = ""
     ck = 0
     if checkpoint_every_s > 0:
@@ -616,8 +623,7 @@ label fill_done{tag}
 {_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec)}
 {walls}
 
-{fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
-              "gravity_from grav downslope x", dem_dt=dt)}
+{fluid_fix}
 
 {"# template batch 1 of " + str(nb) + chr(10) if nb > 1 else ""}{batches[0][0]}
 region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box
@@ -634,9 +640,7 @@ run 1
     inp.write_text(deck)
     # the same run continued from a restart file of its main part (every fix with its ID, so that
     # LIGGGHTS hands each its restart state; new profile file, the dumps carry their step)
-    fluid_resume = fl.fluid_fix(f"boundary x periodic boundary y navier {b:g} boundary zlo noslip boundary zhi freeslip",
-                                "gravity_from grav downslope x", dem_dt=dt).replace(
-                                    "post/profile.txt", "post/profile.${resume_tag}.txt")
+    fluid_resume = fluid_fix.replace("post/profile.txt", "post/profile.${resume_tag}.txt")
     resume = f"""# Continues in.flume from one of its restart files:
 #   liggghts_lbm -in in.resume -var restart_file restart/flume.STEP.restart -var resume_tag STEP
 # (lbmdem experiments flume --resume FOLDER picks the newest complete one)
