@@ -133,3 +133,50 @@ def test_cli_writes_decks(tmp_path, repo):
     assert ns.func(ns) == 0 and (tmp_path / "fl" / "S0.05_sk0.7" / "in.flume").exists()
     ns = p.parse_args(["settling", "--grains", "1", "--out", str(tmp_path / "st"), "--library", str(tmp_path / "lib")])
     assert ns.func(ns) == 0 and len(list((tmp_path / "st").rglob("in.settling"))) == 5
+
+
+def test_decks_read_templates_from_the_library_folder(tmp_path):
+    """Library files are referenced through the deck variable ``lib`` (relative to the deck folder), not
+    copied; a library entry whose spheres differ from its file gets a copy in templates/."""
+    from lbmdem.analysis.multisphere import Template
+    from lbmdem.experiments.pipelines import deck_templates
+
+    library.synthetic_library(3, tmp_path / "shapes" / "lib")
+    lib = library.load_library(tmp_path / "shapes" / "lib")
+    d = decks.repose_deck(tmp_path / "runs" / "rep", lib, n_grains=6, table_radius=0.01, pour_time=0.1,
+                          settle_time=0.05)
+    text = d.input.read_text()
+    assert "variable lib index ../../shapes/lib" in text
+    assert text.count("spheres file ${lib}/syn_") == 3 and not (d.folder / "templates").exists()
+    for info, t in zip(d.meta["templates"], deck_templates(d)):
+        src = next(e for e in lib if e.name == info["name"]).template
+        assert np.array_equal(t.centers, src.centers) and np.array_equal(t.radii, src.radii)
+    scaled = [library.LibraryEntry(Template(e.name, e.template.centers * 1.1, e.template.radii * 1.1), e.path, e.S_f)
+              for e in lib]
+    d2 = decks.repose_deck(tmp_path / "runs" / "rep2", scaled, n_grains=6, table_radius=0.01, pour_time=0.1,
+                           settle_time=0.05)
+    assert d2.input.read_text().count("spheres file templates/syn_") == 3
+    assert len(list((d2.folder / "templates").glob("*.txt"))) == 3
+
+
+def test_shipped_decks_find_their_templates(repo):
+    """Every generated deck in inputs/ names template files that exist, through its own ``lib`` variable,
+    and inputs/ stays small (no per-deck copies of the library)."""
+    import re
+
+    tracked = subprocess.run(["git", "ls-files", "inputs"], cwd=repo, capture_output=True, text=True)
+    files = ([repo / f for f in tracked.stdout.split()] if tracked.returncode == 0 and tracked.stdout
+             else [p for p in (repo / "inputs").rglob("*") if p.is_file()])  # run output is not tracked
+    size = sum(p.stat().st_size for p in files if p.exists())
+    assert size < 5e6, f"inputs/ holds {size / 1e6:.1f} MB"
+    n_files = 0
+    for deck in (repo / "inputs").rglob("in.*"):
+        text = deck.read_text()
+        variables = dict(re.findall(r"^variable\s+(\w+)\s+(?:index|string)\s+(\S+)", text, re.M))
+        for name in re.findall(r"spheres file (\S+)", text):
+            while "${" in name:
+                name = re.sub(r"\$\{(\w+)\}", lambda m: variables[m.group(1)], name)
+            path = deck.parent / name
+            assert path.is_file(), f"{deck}: {name}"
+            n_files += 1
+    assert n_files > 1000

@@ -1,8 +1,9 @@
 """LIGGGHTS deck generators for the paper's experiments (SI units throughout).
 
-Each ``*_deck`` function writes a self-contained folder: ``in.<name>`` plus a
-``templates/`` folder with the multisphere template files it uses, and returns
-a ``Deck`` (path, number of DEM steps, dump files) used by the runner and the
+Each ``*_deck`` function writes a folder with ``in.<name>``, which reads its
+multisphere templates from the library folder (deck variable ``lib``, relative
+to the deck folder; ``templates/`` holds copies only of templates that are not
+files of the library), and returns a ``Deck`` (path, number of DEM steps, dump files) used by the runner and the
 analysis.  Contact model as in the paper: linear spring-dashpot
 (``hooke/stiffness``, kn = 2000 N/m, kt = 571.4 N/m, absolute damping
 0.03 kg/s), friction 0.8 (particle-particle and wall-particle), rho_s =
@@ -14,16 +15,20 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from lbmdem.experiments.library import LibraryEntry, choose, primes_above
+import numpy as np
+
+from lbmdem.experiments.library import LibraryEntry, choose, primes_above, read_template_file, write_template
 
 RHO_S = 2471.0
 RHO_F = 1000.0
 NU = 1e-6
 G = 9.81
+LIBRARY_VARIABLE = "lib"  # deck variable naming the template library folder
 
 
 @dataclass
@@ -84,39 +89,61 @@ def contact_time(mass: float, kn: float) -> float:
     return math.pi * math.sqrt(0.5 * mass / kn)
 
 
+def _library_root(library: Sequence[LibraryEntry]) -> Path | None:
+    """The folder holding all of the library's template files (None for a library without files)."""
+    parents = [str(e.path.resolve().parent) for e in library if e.path.is_file()]
+    return Path(os.path.commonpath(parents)) if parents else None
+
+
+def _template_file(folder: Path, e: LibraryEntry, root: Path | None) -> str:
+    """The ``spheres file`` argument for entry ``e``: the library's own file through the deck variable
+    ``${lib}`` when it holds exactly the entry's spheres, else a copy written to ``templates/``."""
+    if root is not None and e.path.is_file():
+        c, r = read_template_file(e.path)
+        if np.array_equal(c, e.template.centers) and np.array_equal(r, e.template.radii):
+            return "${" + LIBRARY_VARIABLE + "}/" + e.path.resolve().relative_to(root).as_posix()
+    tdir = folder / "templates"
+    tdir.mkdir(parents=True, exist_ok=True)
+    dst = tdir / f"{e.name}.txt"
+    if not dst.exists():
+        write_template(dst, e.template.centers, e.template.radii)
+    return f"templates/{e.name}.txt"
+
+
 def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Sequence[tuple[int, int]],
                      seed0: int = 15485863, ntry: int = 200000, atom_type: int = 1, rho_s: float = RHO_S,
                      type_offset: int = 0, suffix: str = "") -> tuple[str, list[dict[str, object]]]:
     """particletemplate/multisphere lines + particledistribution/discrete ``pdd{suffix}`` with mass fractions
-    giving the counts. Templates with metadata inertia get LIGGGHTS' exact-mass form (``mass ...
+    giving the counts. Template files are read from the library folder through the deck variable ``lib``
+    (an ``index`` variable: ``-var lib DIR`` on the command line points the deck at another copy), relative
+    to the deck folder. Templates with metadata inertia get LIGGGHTS' exact-mass form (``mass ...
     inertia_tensor ... use_density``: our union volume and inertia, no Monte Carlo at set-up). Fix ids
     ``pt{suffix}{k}``, LIGGGHTS types 1..K; the info's "type" is ``type_offset + k`` (the deck-wide
-    template number) and "batch_type" the LIGGGHTS type."""
-    tdir = folder / "templates"
-    tdir.mkdir(parents=True, exist_ok=True)
+    template number), "batch_type" the LIGGGHTS type and "file" the template file relative to the deck."""
     seeds = primes_above(seed0 % 1_000_000 + 10007, len(picks) + 1)
+    root = _library_root(library)  # of the whole library: every batch of a deck names the same folder
+    files = [_template_file(folder, library[idx], root) for idx, _ in picks]
     lines = []
+    if any(f.startswith("${") for f in files):  # an index variable is defined once: a later identical line is a no-op
+        lines.append(f"variable {LIBRARY_VARIABLE} index {os.path.relpath(root, folder.resolve())}")
     info = []
     masses = []
-    for k, (idx, count) in enumerate(picks, start=1):
+    for k, ((idx, count), spheres_file) in enumerate(zip(picks, files), start=1):
         e = library[idx]
         t = e.template
-        dst = tdir / f"{e.name}.txt"
-        if not dst.exists():
-            with open(dst, "w") as fh:
-                fh.write(f"# {e.name}: x y z r (m)\n")
-                for (x, y, z), r in zip(t.centers, t.radii):
-                    fh.write(f"{x:.9e} {y:.9e} {z:.9e} {r:.9e}\n")
         exact = ""
         if e.inertia is not None:
             tensor = " ".join(f"{rho_s * v:.9e}" for v in e.inertia)
             exact = f" mass {rho_s * float(t.volume):.9e} inertia_tensor {tensor} use_density"
         lines.append(f"fix pt{suffix}{k} all particletemplate/multisphere {seeds[k - 1]} atom_type {atom_type} "
-                     f"density constant {rho_s:g} nspheres {t.n} ntry {ntry} spheres file templates/{e.name}.txt "
+                     f"density constant {rho_s:g} nspheres {t.n} ntry {ntry} spheres file {spheres_file} "
                      f"scale 1.0 type {k}{exact}")
         masses.append(count * float(t.volume) * rho_s)
+        file_in_deck = spheres_file.replace("${" + LIBRARY_VARIABLE + "}",
+                                            os.path.relpath(root, folder.resolve()) if root else "")
         info.append({"type": type_offset + k, "batch_type": k, "name": e.name, "count": count, "volume": t.volume,
-                     "mass": float(t.volume) * rho_s, "d_o": t.d_o, "S_f": e.S_f, "n_spheres": t.n})
+                     "mass": float(t.volume) * rho_s, "d_o": t.d_o, "S_f": e.S_f, "n_spheres": t.n,
+                     "file": file_in_deck})
     tot = sum(masses)
     dist = " ".join(f"pt{suffix}{k} {m / tot:.10f}" for k, m in enumerate(masses, start=1))
     lines.append(f"fix pdd{suffix} all particledistribution/discrete {seeds[-1]} {len(picks)} {dist}")

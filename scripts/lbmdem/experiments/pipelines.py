@@ -37,7 +37,7 @@ def deck_templates(deck: Deck) -> list[Template]:
     """Templates in clumptype order (type k = index k-1), with the metadata volume."""
     out = []
     for info in deck.meta["templates"]:  # type: ignore[union-attr]
-        path = deck.folder / "templates" / f"{info['name']}.txt"
+        path = deck.folder / str(info.get("file", f"templates/{info['name']}.txt"))
         if path.exists():
             t = Template.from_file(path, volume=float(info["volume"]))
         else:  # spheres of the reference flume
