@@ -110,3 +110,19 @@ def test_liggghts_batched_templates(liggghts_stock, library, tmp_path):
     assert sum(float(m) for _, m in hits) == pytest.approx(5 * DENSITY * res.descriptors["union_volume"], rel=1e-5)
     atoms = re.findall(r"^\s*\d+\s+(\d+)\s*$", out.stdout, re.M)
     assert int(atoms[-1]) == 5 * len(res.radii)  # all five bodies are still there after the unfixes
+
+
+def test_screen_none_reads_a_template_file_with_comments(liggghts_lbm, library, tmp_path):
+    """Stock LIGGGHTS 3.8 writes a note to the (null) screen for each comment line of a template file and
+    segfaults under ``-screen none``; the project driver silences the screen without the crash."""
+    lib, _ = library
+    frag = deck_fragment(lib, 1, density=DENSITY, ntry=20000, use_mass=True, relative_to=tmp_path)
+    template = next(lib.glob("*.multisphere"))
+    assert template.read_text().lstrip().startswith("#")  # the case that crashes the stock binary
+    (tmp_path / "in.onegrain").write_text(DECK.format(fragment=frag, n=1))
+    out = subprocess.run([str(liggghts_lbm), "-in", "in.onegrain", "-log", "log.liggghts", "-screen", "none"],
+                         cwd=tmp_path, capture_output=True, text=True, errors="replace", timeout=60)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert out.stdout == ""
+    m = MASS_RE.search((tmp_path / "log.liggghts").read_text())
+    assert m and int(m.group(1)) == 1
