@@ -260,6 +260,7 @@ void FixLbmFluid::write_profile() {
 void FixLbmFluid::write_vtk_output() {
   lbm::VtkOptions opt;
   opt.double_precision = config_.vtk_double;
+  opt.compression = config_.vtk_compression;
   const lbm::UnitConverter &u = solver_->units();
   try {
     lbm::write_vtk(solver_->lattice(), solver_->decomposition(), config_.vtk_prefix, solver_->steps_done(), u.dx(),

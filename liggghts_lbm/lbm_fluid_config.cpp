@@ -15,7 +15,7 @@ namespace {
 const char *const kFaceNames[6] = {"xlo", "xhi", "ylo", "yhi", "zlo", "zhi"};
 const char *const kAllowedKeywords =
     "dx, nu, rho, dt_lbm, u_max, every, collision, magic, Cs, bulk_viscosity, acceleration, gravity_from, boundary, "
-    "init_velocity, vtk, profile, check_every, mach_limit, precision";
+    "init_velocity, vtk, vtk_compression, profile, check_every, mach_limit, precision";
 
 [[noreturn]] void fail(const std::string &msg) { throw ConfigError("Fix lbm/fluid: " + msg); }
 
@@ -238,6 +238,7 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
       c.check_every = positive_int(a, kw);
     } else if (kw == "mach_limit") {
       c.mach_limit = positive(a, kw, "");
+      if (c.mach_limit > 1.0) fail("keyword 'mach_limit' expects a number in (0, 1], got " + fmt(c.mach_limit));
     } else if (kw == "precision") {
       const std::string &m = a.value(kw, "single or double");
       if (m == "single")
@@ -246,7 +247,16 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
         c.precision = Precision::kDouble;
       else
         fail("keyword 'precision' expects single or double, got '" + m + "'");
-      if (c.mach_limit > 1.0) fail("keyword 'mach_limit' expects a number in (0, 1], got " + fmt(c.mach_limit));
+    } else if (kw == "vtk_compression") {
+      const std::string &m = a.value(kw, "none, lz4 or zlib");
+      if (m == "none")
+        c.vtk_compression = VtkCompression::kNone;
+      else if (m == "lz4")
+        c.vtk_compression = VtkCompression::kLZ4;
+      else if (m == "zlib")
+        c.vtk_compression = VtkCompression::kZLib;
+      else
+        fail("keyword 'vtk_compression' expects none, lz4 or zlib, got '" + m + "'");
     } else {
       fail("unknown keyword '" + kw + "' (allowed: " + kAllowedKeywords + ")");
     }

@@ -14,6 +14,7 @@
 #include "lbm_boundary.h"
 #include "lbm_collision.h"
 #include "lbm_units.h"
+#include "lbm_vtk.h"
 
 namespace lbm {
 
@@ -66,12 +67,13 @@ struct FluidConfig {
   int vtk_every = 0;
   std::string vtk_prefix;
   bool vtk_double = false;  // Float64 arrays instead of Float32
+  VtkCompression vtk_compression = VtkOptions().compression;
   int profile_every = 0;
   std::string profile_file;
   int profile_axis = 1;
   int check_every = 100;
   double mach_limit = kDefaultMachLimit;
-  // population storage (arithmetic is double either way); docs/fix_lbm_fluid.md
+  // population storage, and the kernel's arithmetic (float or double); docs/fix_lbm_fluid.md
   Precision precision = Precision::kDouble;
 };
 

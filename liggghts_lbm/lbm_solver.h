@@ -45,7 +45,7 @@ struct SolverParams {
   double init_velocity_si[3] = {0, 0, 0};
   double mach_limit = 0.3;
   int check_every = 100;            // LBM steps between global NaN/Mach checks (0 = never)
-  Precision precision = Precision::kDouble;  // population storage (arithmetic is double)
+  Precision precision = Precision::kDouble;  // population storage and kernel arithmetic
 };
 
 // Global fluid diagnostics in SI units (collective to compute).

@@ -2,12 +2,19 @@
 
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
+
+#include <vtkCellData.h>
+#include <vtkDoubleArray.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkNew.h>
+#include <vtkUnsignedCharArray.h>
+#include <vtkXMLImageDataWriter.h>
 
 namespace lbm {
 
@@ -25,86 +32,69 @@ std::string extent_string(const int lo[3], const int n[3]) {
   return s.str();
 }
 
-bool little_endian() {
-  const std::uint16_t one = 1;
-  unsigned char b;
-  std::memcpy(&b, &one, 1);
-  return b == 1;
-}
-
 std::string basename_of(const std::string &path) { return std::filesystem::path(path).filename().string(); }
 
-template <typename Real>
-void fill_arrays(const Lattice &lat, const double force[3], double vscale, double rscale, std::vector<Real> &vel,
-                 std::vector<Real> &rho, std::vector<std::uint8_t> &type) {
-  const std::size_t n = static_cast<std::size_t>(lat.nx()) * lat.ny() * lat.nz();
-  vel.resize(3 * n);
-  rho.resize(n);
-  type.resize(n);
-  std::size_t k = 0;
+// The cell-data arrays of one piece; 0 velocity and density at non-fluid
+// nodes (the convention of compute_macroscopic()).
+template <typename Array, typename Real>
+void fill_arrays(const Lattice &lat, const double force[3], double vscale, double rscale, Array *vel, Array *rho,
+                 vtkUnsignedCharArray *type) {
+  const vtkIdType n = static_cast<vtkIdType>(lat.nx()) * lat.ny() * lat.nz();
+  vel->SetName("velocity");
+  vel->SetNumberOfComponents(3);
+  vel->SetNumberOfTuples(n);
+  rho->SetName("density");
+  rho->SetNumberOfTuples(n);
+  type->SetName("node_type");
+  type->SetNumberOfTuples(n);
+  Real *v = vel->GetPointer(0), *r = rho->GetPointer(0);
+  unsigned char *t = type->GetPointer(0);
+  vtkIdType k = 0;
   for (int z = 0; z < lat.nz(); ++z)
     for (int y = 0; y < lat.ny(); ++y)
       for (int x = 0; x < lat.nx(); ++x, ++k) {
         const std::size_t c = lat.cell(x, y, z);
-        const std::uint8_t t = lat.node_type(c);
-        double r = 0.0, u[3] = {0.0, 0.0, 0.0};
-        if (t == kFluid) lat.moments(c, force, r, u);
-        vel[3 * k] = static_cast<Real>(u[0] * vscale);
-        vel[3 * k + 1] = static_cast<Real>(u[1] * vscale);
-        vel[3 * k + 2] = static_cast<Real>(u[2] * vscale);
-        rho[k] = static_cast<Real>(r * rscale);
-        type[k] = t;
+        const std::uint8_t nt = lat.node_type(c);
+        double rc = 0.0, u[3] = {0.0, 0.0, 0.0};
+        if (nt == kFluid) lat.moments(c, force, rc, u);
+        for (int d = 0; d < 3; ++d) v[3 * k + d] = static_cast<Real>(u[d] * vscale);
+        r[k] = static_cast<Real>(rc * rscale);
+        t[k] = nt;
       }
 }
 
-// Returns an error message, empty on success.
-template <typename Real>
+// One rank's piece through VTK's own ImageData writer (appended raw binary,
+// UInt64 headers, the chosen compressor). Returns an error message, empty on
+// success.
+template <typename Array, typename Real>
 std::string write_piece(const std::string &path, const Lattice &lat, const BlockDecomposition &b, double dx,
-                        const double origin[3], double vscale, double rscale, const double force[3]) {
-  std::vector<Real> vel, rho;
-  std::vector<std::uint8_t> type;
-  fill_arrays(lat, force, vscale, rscale, vel, rho, type);
-  const char *real_name = sizeof(Real) == 8 ? "Float64" : "Float32";
-  const std::uint64_t vel_bytes = vel.size() * sizeof(Real);
-  const std::uint64_t rho_bytes = rho.size() * sizeof(Real);
-  const std::uint64_t type_bytes = type.size();
-  const std::uint64_t off_vel = 0;
-  const std::uint64_t off_rho = off_vel + sizeof(std::uint64_t) + vel_bytes;
-  const std::uint64_t off_type = off_rho + sizeof(std::uint64_t) + rho_bytes;
-  const std::string ext = extent_string(b.offset, b.local_nodes);
+                        const double origin[3], double vscale, double rscale, const double force[3],
+                        VtkCompression compression) {
+  vtkNew<vtkImageData> image;
+  // point extent offset .. offset + local_nodes: the cells are the nodes
+  image->SetExtent(b.offset[0], b.offset[0] + b.local_nodes[0], b.offset[1], b.offset[1] + b.local_nodes[1],
+                   b.offset[2], b.offset[2] + b.local_nodes[2]);
+  image->SetOrigin(origin[0], origin[1], origin[2]);
+  image->SetSpacing(dx, dx, dx);
+  vtkNew<Array> vel, rho;
+  vtkNew<vtkUnsignedCharArray> type;
+  fill_arrays<Array, Real>(lat, force, vscale, rscale, vel.GetPointer(), rho.GetPointer(), type.GetPointer());
+  image->GetCellData()->SetVectors(vel);
+  image->GetCellData()->SetScalars(rho);
+  image->GetCellData()->AddArray(type);
 
-  std::ostringstream h;
-  h << "<?xml version=\"1.0\"?>\n"
-    << "<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n"
-    << "  <ImageData WholeExtent=\"" << ext << "\" Origin=\"" << fmt(origin[0]) << ' ' << fmt(origin[1]) << ' '
-    << fmt(origin[2]) << "\" Spacing=\"" << fmt(dx) << ' ' << fmt(dx) << ' ' << fmt(dx) << "\">\n"
-    << "    <Piece Extent=\"" << ext << "\">\n"
-    << "      <PointData>\n      </PointData>\n"
-    << "      <CellData Scalars=\"density\" Vectors=\"velocity\">\n"
-    << "        <DataArray type=\"" << real_name
-    << "\" Name=\"velocity\" NumberOfComponents=\"3\" format=\"appended\" offset=\"" << off_vel << "\"/>\n"
-    << "        <DataArray type=\"" << real_name << "\" Name=\"density\" format=\"appended\" offset=\"" << off_rho
-    << "\"/>\n"
-    << "        <DataArray type=\"UInt8\" Name=\"node_type\" format=\"appended\" offset=\"" << off_type << "\"/>\n"
-    << "      </CellData>\n"
-    << "    </Piece>\n"
-    << "  </ImageData>\n"
-    << "  <AppendedData encoding=\"raw\">\n   _";
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) return "cannot open " + path + " for writing";
-  const std::string head = h.str();
-  out.write(head.data(), static_cast<std::streamsize>(head.size()));
-  auto block = [&](const void *data, std::uint64_t bytes) {
-    out.write(reinterpret_cast<const char *>(&bytes), sizeof bytes);
-    out.write(static_cast<const char *>(data), static_cast<std::streamsize>(bytes));
-  };
-  block(vel.data(), vel_bytes);
-  block(rho.data(), rho_bytes);
-  block(type.data(), type_bytes);
-  const char tail[] = "\n  </AppendedData>\n</VTKFile>\n";
-  out.write(tail, sizeof tail - 1);
-  out.close();
-  if (!out) return "error writing " + path;
+  vtkNew<vtkXMLImageDataWriter> writer;
+  writer->SetInputData(image);
+  writer->SetFileName(path.c_str());
+  writer->SetDataModeToAppended();
+  writer->EncodeAppendedDataOff();
+  writer->SetHeaderTypeToUInt64();
+  switch (compression) {
+    case VtkCompression::kNone: writer->SetCompressorTypeToNone(); break;
+    case VtkCompression::kZLib: writer->SetCompressorTypeToZLib(); break;
+    case VtkCompression::kLZ4: writer->SetCompressorTypeToLZ4(); break;
+  }
+  if (writer->Write() != 1) return "VTK could not write " + path;
   return "";
 }
 
@@ -154,7 +144,6 @@ std::string write_vtk(const Lattice &lattice, const BlockDecomposition &decomp, 
   if (lattice.nx() != decomp.local_nodes[0] || lattice.ny() != decomp.local_nodes[1] ||
       lattice.nz() != decomp.local_nodes[2])
     err = "lattice block does not match the decomposition";
-  if (!little_endian()) err = "big-endian hosts are not supported by the VTK writer";
 
   // Rank 0 creates the directory; the broadcast doubles as the barrier.
   int dir_ok = 1;
@@ -170,10 +159,10 @@ std::string write_vtk(const Lattice &lattice, const BlockDecomposition &decomp, 
   if (err.empty()) {
     const std::string piece = vtk_piece_path(path_prefix, step, decomp.rank);
     err = options.double_precision
-              ? write_piece<double>(piece, lattice, decomp, dx_si, box_lo_si, velocity_scale_si, density_scale_si,
-                                    body_force_lattice)
-              : write_piece<float>(piece, lattice, decomp, dx_si, box_lo_si, velocity_scale_si, density_scale_si,
-                                   body_force_lattice);
+              ? write_piece<vtkDoubleArray, double>(piece, lattice, decomp, dx_si, box_lo_si, velocity_scale_si,
+                                                    density_scale_si, body_force_lattice, options.compression)
+              : write_piece<vtkFloatArray, float>(piece, lattice, decomp, dx_si, box_lo_si, velocity_scale_si,
+                                                  density_scale_si, body_force_lattice, options.compression);
   }
   const std::string index = vtk_index_path(path_prefix, step);
   if (err.empty() && decomp.rank == 0)

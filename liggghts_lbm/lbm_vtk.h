@@ -3,10 +3,14 @@
 //
 // Files, for prefix P and step S (P may contain directories, created if
 // missing):
-//   P_S_R.vti  piece of rank R (VTK XML ImageData, appended raw binary,
-//              little-endian, UInt64 headers);
+//   P_S_R.vti  piece of rank R, written by VTK's vtkXMLImageDataWriter
+//              (appended raw binary, UInt64 headers, compressed blocks:
+//              VtkOptions::compression);
 //   P_S.pvti   parallel index (rank 0) listing the pieces by file name only,
-//              so the directory can be moved as a whole.
+//              so the directory can be moved as a whole. Written directly:
+//              vtkXMLPImageDataWriter would need VTK's MPI controller in the
+//              pipeline and write the pieces itself; the index is 20 lines of
+//              metadata, checked with vtkXMLPImageDataReader (mpi_test_vtk).
 // Existing files are overwritten, as LIGGGHTS's dump commands do.
 //
 // Geometry: lattice nodes sit at cell centres (lbm_lattice.h), so the data
@@ -36,8 +40,13 @@
 
 namespace lbm {
 
+enum class VtkCompression { kNone, kZLib, kLZ4 };
+
 struct VtkOptions {
   bool double_precision = false;  // Float64 instead of Float32 for velocity and density
+  // LZ4 by default: measured on the paper flume (benchmarks/bench_vtk_output.cpp,
+  // docs/fix_lbm_fluid.md "VTK output")
+  VtkCompression compression = VtkCompression::kLZ4;
 };
 
 // Writes this rank's piece and, on rank 0, the .pvti index. COLLECTIVE over

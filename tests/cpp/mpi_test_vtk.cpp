@@ -2,7 +2,8 @@
 // reads the dataset back with VTK's own readers (vtkXMLPImageDataReader for
 // the assembled dataset, vtkXMLImageDataReader for one piece) and checks
 // geometry and values at every node. Run under mpirun with 1, 2 and 4 ranks.
-// Without VTK (LBM_HAVE_VTK undefined) only the files' headers are checked.
+// Variants: Float32 with each compressor (LZ4, the default; zlib; none) and
+// Float64.
 #include <gtest/gtest.h>
 #include <mpi.h>
 
@@ -20,14 +21,12 @@
 #include "lbm_lattice.h"
 #include "lbm_vtk.h"
 
-#ifdef LBM_HAVE_VTK
 #include <vtkCellData.h>
 #include <vtkDataArray.h>
 #include <vtkImageData.h>
 #include <vtkNew.h>
 #include <vtkXMLImageDataReader.h>
 #include <vtkXMLPImageDataReader.h>
-#endif
 
 using namespace lbm;
 
@@ -112,21 +111,40 @@ TEST(Vtk, WritesPiecesAndIndexReadableByVtk) {
   const std::string index = write_vtk(s.lat, s.b, prefix, 250, dx, box_lo, vscale, rscale, force);
   EXPECT_EQ(index, prefix + "_250.pvti");
   for (int r = 0; r < world_size(); ++r) EXPECT_TRUE(std::filesystem::exists(vtk_piece_path(prefix, 250, r)));
-  // Float64 variant must also be valid.
-  VtkOptions dbl;
-  dbl.double_precision = true;
-  write_vtk(s.lat, s.b, prefix + "_f64", 1, dx, box_lo, vscale, rscale, force, dbl);
+  struct Variant {
+    const char *name;
+    bool f64;
+    VtkCompression compression;
+    const char *compressor;  // the piece header's compressor attribute ("" = none)
+  };
+  const Variant variants[] = {{"", false, VtkCompression::kLZ4, "vtkLZ4DataCompressor"},
+                              {"_f64", true, VtkCompression::kLZ4, "vtkLZ4DataCompressor"},
+                              {"_zlib", false, VtkCompression::kZLib, "vtkZLibDataCompressor"},
+                              {"_raw", false, VtkCompression::kNone, ""}};
+  for (const Variant &v : variants) {
+    if (!*v.name) continue;  // the default options: written above
+    VtkOptions opt;
+    opt.double_precision = v.f64;
+    opt.compression = v.compression;
+    write_vtk(s.lat, s.b, prefix + v.name, 1, dx, box_lo, vscale, rscale, force, opt);
+  }
   MPI_Barrier(MPI_COMM_WORLD);
 
   if (world_rank() == 0) {
     const std::string text = slurp(index);
     EXPECT_NE(text.find("WholeExtent=\"0 6 0 5 0 3\""), std::string::npos) << text;
     EXPECT_NE(text.find("Source=\"flow_250_0.vti\""), std::string::npos) << text;
-#ifdef LBM_HAVE_VTK
-    for (const bool f64 : {false, true}) {
-      SCOPED_TRACE(f64 ? "Float64" : "Float32");
+    for (const Variant &v : variants) {
+      SCOPED_TRACE(*v.name ? v.name : "default");
+      const bool f64 = v.f64;
+      const std::string piece0 = *v.name ? vtk_piece_path(prefix + v.name, 1, 0) : vtk_piece_path(prefix, 250, 0);
+      const std::string head = slurp(piece0).substr(0, 400);
+      if (*v.compressor)
+        EXPECT_NE(head.find(std::string("compressor=\"") + v.compressor + "\""), std::string::npos) << head;
+      else
+        EXPECT_EQ(head.find("compressor="), std::string::npos) << head;
       vtkNew<vtkXMLPImageDataReader> reader;
-      reader->SetFileName(f64 ? vtk_index_path(prefix + "_f64", 1).c_str() : index.c_str());
+      reader->SetFileName(*v.name ? vtk_index_path(prefix + v.name, 1).c_str() : index.c_str());
       reader->Update();
       vtkImageData *img = reader->GetOutput();
       ASSERT_NE(img, nullptr);
@@ -187,7 +205,6 @@ TEST(Vtk, WritesPiecesAndIndexReadableByVtk) {
     EXPECT_EQ(ext[1] - ext[0], s.b.all_local_nodes[0]);
     EXPECT_EQ(piece->GetOutput()->GetNumberOfCells(),
               s.b.all_local_nodes[0] * s.b.all_local_nodes[1] * s.b.all_local_nodes[2]);
-#endif
     std::error_code ec;
     std::filesystem::remove_all(dir, ec);
   }

@@ -15,6 +15,7 @@ import re
 import shutil
 import string
 import subprocess
+import zlib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -85,9 +86,34 @@ def read_profile(path: Path) -> dict[int, np.ndarray]:
     return {k: np.array(v) for k, v in out.items()}
 
 
+def _vtk_block(data: bytes, off: int, compressor: str | None) -> bytes:
+    """One appended array at ``off`` (UInt64 headers): raw, or VTK's compressed layout
+    (n_blocks, block size, last block size, n_blocks compressed sizes, then the blocks)."""
+    if compressor is None:
+        nbytes = int(np.frombuffer(data[off : off + 8], "<u8")[0])
+        return data[off + 8 : off + 8 + nbytes]
+    nb, bs, last = (int(v) for v in np.frombuffer(data[off : off + 24], "<u8"))
+    sizes = np.frombuffer(data[off + 24 : off + 24 + 8 * nb], "<u8").astype(int)
+    pos, out = off + 24 + 8 * nb, []
+    for k, size in enumerate(sizes):
+        raw = last if (k == nb - 1 and last) else bs
+        chunk = data[pos : pos + size]
+        pos += size
+        if compressor == "vtkZLibDataCompressor":
+            out.append(zlib.decompress(chunk))
+        elif compressor == "vtkLZ4DataCompressor":
+            import lz4.block  # test dependency (pyproject [test])
+
+            out.append(lz4.block.decompress(chunk, uncompressed_size=raw))
+        else:
+            raise ValueError(f"unknown compressor {compressor}")
+    return b"".join(out)
+
+
 def read_vti_global(pvti: Path) -> dict[str, np.ndarray]:
-    """Merge the pieces of a .pvti (appended raw, UInt64 headers) into global
-    cell arrays shaped (nz, ny, nx[, ncomp])."""
+    """Merge the pieces of a .pvti (appended binary, UInt64 headers, raw or
+    compressed) into global cell arrays shaped (nz, ny, nx[, ncomp]); an
+    independent check of what VTK's writer put in the files."""
     root = ET.parse(pvti).getroot()
     whole = [int(v) for v in root.find("PImageData").get("WholeExtent").split()]
     n = [whole[1] - whole[0], whole[3] - whole[2], whole[5] - whole[4]]
@@ -98,15 +124,14 @@ def read_vti_global(pvti: Path) -> dict[str, np.ndarray]:
         head, _, _ = data.partition(b"<AppendedData")
         start = data.index(b"_", data.index(b"<AppendedData")) + 1
         xml = head.decode()
+        compressor = (re.search(r'compressor="([^"]+)"', xml) or [None, None])[1]
         ext = [int(v) for v in re.search(r'<Piece Extent="([^"]+)"', xml).group(1).split()]
         pn = [ext[1] - ext[0], ext[3] - ext[2], ext[5] - ext[4]]
-        for m in re.finditer(r"<DataArray ([^>]*)/>", xml):
+        for m in re.finditer(r"<DataArray ([^>]*)>", xml):
             attrs = dict(re.findall(r'(\w+)="([^"]*)"', m.group(1)))
             dtype = {"Float32": "<f4", "Float64": "<f8", "UInt8": "u1"}[attrs["type"]]
             ncomp = int(attrs.get("NumberOfComponents", "1"))
-            off = start + int(attrs["offset"])
-            nbytes = int(np.frombuffer(data[off : off + 8], "<u8")[0])
-            arr = np.frombuffer(data[off + 8 : off + 8 + nbytes], dtype)
+            arr = np.frombuffer(_vtk_block(data, start + int(attrs["offset"]), compressor), dtype)
             shape = (pn[2], pn[1], pn[0]) + ((ncomp,) if ncomp > 1 else ())
             arr = arr.reshape(shape)
             name = attrs["Name"]
@@ -264,6 +289,28 @@ def test_hydrostatic_density_deviation(tmp_path, liggghts_lbm):
     print(f"max density deviation {dev:.6e}, barometric {exact:.6e}")
     assert dev == pytest.approx(exact, rel=0.02)
     assert t[0][11] == pytest.approx(0.0, abs=1e-14)  # uniform start
+
+
+def test_vtk_compressors_hold_the_same_field(tmp_path, liggghts_lbm):
+    """vtk_compression lz4 (default), zlib and none: the pieces name their compressor and decode to the
+    same arrays; the Poiseuille field in them is the analytic one."""
+    a = 1.6e-5
+    fields = {}
+    for comp in ("default", "zlib", "none"):
+        extra = "" if comp == "default" else f" vtk_compression {comp}"
+        deck = write_deck(tmp_path, f"{comp}.in", boundary="p f p", box=CHANNEL_BOX, timestep="0.025",
+                          fluid=f"dx {DX} nu {NU} every 1 acceleration {a} 0 0 boundary y noslip "
+                                f"vtk 3000 out/{comp}{extra}", thermo="3000", run="3000")
+        run(liggghts_lbm, deck)
+        head = (tmp_path / "out" / f"{comp}_3000_0.vti").read_bytes()[:600].decode(errors="replace")
+        want = {"default": 'compressor="vtkLZ4DataCompressor"', "zlib": 'compressor="vtkZLibDataCompressor"'}
+        assert (want[comp] in head) if comp in want else ("compressor=" not in head), head
+        fields[comp] = read_vti_global(tmp_path / "out" / f"{comp}_3000.pvti")
+    for comp in ("zlib", "none"):
+        for name in ("velocity", "density", "node_type"):
+            assert np.array_equal(fields[comp][name], fields["default"][name]), (comp, name)
+    ux = fields["default"]["velocity"][..., 0].mean(axis=(0, 2))
+    assert rel_l2(ux, a / (2 * NU) * Y * (H - Y)) < 0.02  # 3000 of the ~4 tau_visc steps to steady state
 
 
 def test_half_channel_freeslip(tmp_path, liggghts_lbm):
@@ -454,6 +501,10 @@ GUARDS = {
     "shrink_wrapped_box": (dict(boundary="p m p", fluid=f"{BASE} every 1"),
                            "the box face ylo is shrink-wrapped (boundary s or m)"),
     "units_not_si": (dict(units="cgs", fluid=f"{BASE} every 1"), "Fix lbm/fluid requires 'units si'"),
+    "bad_vtk_compression": (dict(fluid=f"{BASE} every 1 vtk 10 out/f vtk_compression gzip"),
+                            "keyword 'vtk_compression' expects none, lz4 or zlib, got 'gzip'"),
+    "mach_limit_above_one": (dict(fluid=f"{BASE} every 1 mach_limit 1.5"),
+                             "keyword 'mach_limit' expects a number in (0, 1], got 1.5"),
 }
 
 
