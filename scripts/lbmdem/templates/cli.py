@@ -333,7 +333,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("library", type=Path, help="library folder (with index.json)")
     p.add_argument("--particles", type=int, required=True, help="particles to insert")
     p.add_argument("--max-templates", type=int, default=None,
-                   help="cap distinct templates (LIGGGHTS init cost grows ~quadratically; see docs/templates.md)")
+                   help="cap distinct templates (LIGGGHTS init cost grows ~K^3 with K templates; docs/templates.md, 'Init cost')")
     p.add_argument("--max-per-shape", type=int, default=2, help="most particles per shape (paper: 2)")
     p.add_argument("--density", type=float, default=2650.0, help="grain density kg/m^3")
     p.add_argument("--atom-type", type=int, default=1)
