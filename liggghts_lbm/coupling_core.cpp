@@ -112,16 +112,6 @@ void ParticleCoupling::set_particles(const std::vector<Sphere> &spheres, const s
   bodies_ = bodies;
 }
 
-void ParticleCoupling::reset() {
-  owner_.clear();
-  owner_prev_.clear();
-  owner_inst_.clear();
-  cache_.clear();
-  dirty_.clear();
-  cells_ = 0;
-  geometry_done_ = false;
-}
-
 namespace {
 // Box [lo, hi] (global node index space) of a set of spheres; empty when none.
 void sphere_box(const Sphere *s, std::size_t n, double box[6]) {
@@ -216,6 +206,7 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
           for (int d = 0; d < 3; ++d) {
             bc.box[d] += shift[d];
             bc.box[3 + d] += shift[d];
+            bc.xcm_built[d] += shift[d];  // the cached lever arms stay those of the view
           }
         }
       }
@@ -603,6 +594,7 @@ void ParticleCoupling::link_geometry(FluidContext &ctx, int b, const std::ptrdif
   BodyCache &bc = cache_[b];
   bc.links.clear();
   const Body &bd = bodies_[b];
+  std::copy(bd.xcm, bd.xcm + 3, bc.xcm_built);
 
   // Candidate spheres of the current solid cell, SoA for the branch-free ray
   // loop, padded to a multiple of kEntryLanes with spheres that are never
@@ -838,8 +830,23 @@ void ParticleCoupling::size_for(const Lattice &lat) {
   }
 }
 
+std::vector<ParticleCoupling::CachedBody> ParticleCoupling::cached_bodies() const {
+  std::vector<CachedBody> out(cache_.size());
+  for (std::size_t b = 0; b < cache_.size(); ++b) {
+    out[b].built = cache_[b].built;
+    std::copy(cache_[b].xcm_built, cache_[b].xcm_built + 3, out[b].xcm);
+  }
+  return out;
+}
+
+std::vector<Sphere> ParticleCoupling::flagged_spheres() const {
+  std::vector<Sphere> out;
+  for (const BodyCache &bc : cache_) out.insert(out.end(), bc.view.begin(), bc.view.end());
+  return out;
+}
+
 void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies,
-                                             FluidContext &ctx) {
+                                             FluidContext &ctx, const std::vector<CachedBody> &cached) {
   // flag with the previous step's particles (the current ones are kept aside),
   // turn the owned ones into kSolid as refill() would have, account nothing;
   // no body is left built, so the next step rebuilds them all from these flags
@@ -864,6 +871,19 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
     bc.cells_prev.clear();
     bc.built = false;
   }
+  // The cached links, as they were built: the node types around a cached
+  // body have not changed since (the neighbour rule of select_bodies), its
+  // view is the spheres just flagged, only the xcm of the build is needed.
+  std::ptrdiff_t nbr[kQ];
+  for (int i = 0; i < kQ; ++i) nbr[i] = ctx.lattice.neighbour_offset(i);
+  const CouplingStats stats = stats_;
+  for (std::size_t b = 0; b < cached.size() && b < cache_.size() && b < bodies_.size(); ++b) {
+    if (!cached[b].built) continue;
+    std::copy(cached[b].xcm, cached[b].xcm + 3, bodies_[b].xcm);
+    link_geometry(ctx, static_cast<int>(b), nbr);
+    cache_[b].built = true;
+  }
+  stats_ = stats;
   covered_.clear();
   spheres_ = std::move(current_spheres);
   bodies_ = std::move(current_bodies);

@@ -148,14 +148,24 @@ class ParticleCoupling : public CouplingHook {
 
   // Owner body of a padded cell after the last step (-1: not a particle node).
   int owner(std::size_t cell) const { return cell < owner_.size() ? owner_[cell] : -1; }
-  // Forget all flags (e.g. after the fluid was re-initialised).
-  void reset();
+  // The geometry cache's state, for restart files: per body whether its links
+  // are cached and the xcm they were built at, and the spheres each body was
+  // last flagged with (its view; with tolerance 0, the last step's spheres).
+  struct CachedBody {
+    bool built = false;
+    double xcm[3] = {0.0, 0.0, 0.0};
+  };
+  std::vector<CachedBody> cached_bodies() const;
+  std::vector<Sphere> flagged_spheres() const;
   // After a restart, before the first update_geometry(): flag the nodes of the
-  // particles as they were at the last step before the restart (owned ones
-  // become kSolid, no mass or force is accounted), so that the next step
-  // covers and refills exactly the nodes the uninterrupted run would.
+  // particles as they were flagged at the last step before the restart
+  // (flagged_spheres(); owned ones become kSolid, no mass or force is
+  // accounted), and rebuild the cached links of the bodies `cached` marks
+  // built, at their build xcm, so that the next step covers, refills and
+  // links exactly what the uninterrupted run does. Without `cached` (restart
+  // files of version <= 2) every body is rebuilt at the next step.
   void restore_previous_step(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies,
-                             FluidContext &context);
+                             FluidContext &context, const std::vector<CachedBody> &cached = {});
 
  private:
   struct Instance {  // a sphere (or a periodic image of it) touching this block
@@ -174,6 +184,7 @@ class ParticleCoupling : public CouplingHook {
     std::vector<SolidCell> cells, cells_prev;  // cells the body owns (flag order): now, before this step
     std::vector<LinkCache> links;              // valid while built
     std::vector<Sphere> view;                  // spheres the fluid sees (as at the last build), by id
+    double xcm_built[3] = {0.0, 0.0, 0.0};     // the body's xcm when its links were built (lever arms)
     double box[6] = {0, 0, 0, -1, -1, -1};     // global box of the view's spheres (lo, hi; empty: lo > hi)
     long long owned_cells = 0;
     bool built = false;  // links and view valid

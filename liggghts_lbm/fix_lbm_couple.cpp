@@ -35,9 +35,11 @@ double wall_seconds() {
 constexpr int kAtomRec = 12;  // x[3], radius, index, v[3], omega[3], tag
 constexpr int kBodyRec = 11;  // tag, xcm[3], vcm[3], omega[3], volume
 constexpr double kRestartMagic = 1280131395.0;  // "LBMC"
-constexpr double kRestartVersion = 2.0;  // 2: 25 thermo values, sphere ids; 1: 21 values, no ids
-constexpr int kRestartSphereRec = 6;      // centre[3], radius, body, id (version 1: 5, no id)
-constexpr int kRestartBodyRec = 9;    // xcm[3], vcm[3], omega[3]
+// 3: the geometry cache (flagged spheres, per body built + build xcm);
+// 2: 25 thermo values, sphere ids; 1: 21 values, no ids
+constexpr double kRestartVersion = 3.0;
+constexpr int kRestartSphereRec = 6;  // centre[3], radius, body, id (version 1: 5, no id)
+constexpr int kRestartBodyRec = 13;   // xcm[3], vcm[3], omega[3], built, build xcm[3] (versions 1, 2: 9)
 }  // namespace
 
 FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg), hook_(this) {
@@ -299,10 +301,11 @@ void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
     // first LBM step after read_restart: the solid nodes of the step before
     // the restart, so that this step covers/refills exactly what the straight
     // run does (fix lbm/fluid's restart holds populations, not node flags)
-    core_.restore_previous_step(restart_spheres_, restart_bodies_, ctx);
+    core_.restore_previous_step(restart_spheres_, restart_bodies_, ctx, restart_cache_);
     restore_flags_ = false;
     restart_spheres_.clear();
     restart_bodies_.clear();
+    restart_cache_.clear();
   }
   core_.update_geometry(ctx);
 }
@@ -449,8 +452,12 @@ void FixLbmCouple::write_restart(FILE *fp) {
   // all quantities are global (identical on every rank after the reductions
   // and the allgather of gather_particles): rank 0 writes them
   if (comm->me != 0) return;
-  const std::vector<lbm::coupling::Sphere> &sp = core_.spheres();
+  // the spheres as last flagged (the cached bodies' views): the restored run
+  // flags and links exactly what the straight run holds
+  const std::vector<lbm::coupling::Sphere> sp = core_.flagged_spheres();
   const std::vector<lbm::coupling::Body> &bo = core_.bodies();
+  std::vector<lbm::coupling::ParticleCoupling::CachedBody> cached = core_.cached_bodies();
+  cached.resize(bo.size());
   std::vector<double> blob = {kRestartMagic,
                               kRestartVersion,
                               double(ms_tag_max_),
@@ -470,9 +477,12 @@ void FixLbmCouple::write_restart(FILE *fp) {
                                            double(s.id)};
     blob.insert(blob.end(), rec, rec + kRestartSphereRec);
   }
-  for (const lbm::coupling::Body &b : bo) {
-    const double rec[kRestartBodyRec] = {b.xcm[0], b.xcm[1], b.xcm[2],   b.vcm[0],  b.vcm[1],
-                                         b.vcm[2], b.omega[0], b.omega[1], b.omega[2]};
+  for (std::size_t k = 0; k < bo.size(); ++k) {
+    const lbm::coupling::Body &b = bo[k];
+    const lbm::coupling::ParticleCoupling::CachedBody &c = cached[k];
+    const double rec[kRestartBodyRec] = {b.xcm[0],   b.xcm[1],   b.xcm[2],   b.vcm[0],         b.vcm[1],
+                                         b.vcm[2],   b.omega[0], b.omega[1], b.omega[2],       double(c.built),
+                                         c.xcm[0],   c.xcm[1],   c.xcm[2]};
     blob.insert(blob.end(), rec, rec + kRestartBodyRec);
   }
   const int n = static_cast<int>(blob.size() * sizeof(double));
@@ -482,9 +492,11 @@ void FixLbmCouple::write_restart(FILE *fp) {
 
 void FixLbmCouple::restart(char *buf) {
   const double *r = reinterpret_cast<const double *>(buf);
-  if (r[0] != kRestartMagic || !(r[1] == kRestartVersion || r[1] == 1.0))
-    fail_all("Fix lbm/couple: the restart file's lbm/couple section is not of version 1 or 2 (re-create it)");
+  if (r[0] != kRestartMagic || !(r[1] == kRestartVersion || r[1] == 1.0 || r[1] == 2.0))
+    fail_all("Fix lbm/couple: the restart file's lbm/couple section is not of version 1, 2 or 3 (re-create it)");
   const bool v1 = r[1] == 1.0;
+  const bool with_cache = r[1] >= 3.0;
+  const int body_rec = with_cache ? kRestartBodyRec : 9;
   const int n_stats = v1 ? 21 : kVectorSize;
   const int sphere_rec = v1 ? 5 : kRestartSphereRec;
   ms_tag_max_ = static_cast<int>(r[2]);
@@ -512,13 +524,19 @@ void FixLbmCouple::restart(char *buf) {
     r += sphere_rec;
   }
   restart_bodies_.resize(n_bod);
-  for (lbm::coupling::Body &b : restart_bodies_) {
+  restart_cache_.assign(with_cache ? n_bod : 0, {});
+  for (std::size_t k = 0; k < n_bod; ++k) {
+    lbm::coupling::Body &b = restart_bodies_[k];
     for (int d = 0; d < 3; ++d) {
       b.xcm[d] = r[d];
       b.vcm[d] = r[3 + d];
       b.omega[d] = r[6 + d];
     }
-    r += kRestartBodyRec;
+    if (with_cache) {
+      restart_cache_[k].built = r[9] != 0.0;
+      for (int d = 0; d < 3; ++d) restart_cache_[k].xcm[d] = r[10 + d];
+    }
+    r += body_rec;
   }
   restore_flags_ = !restart_spheres_.empty();
 }

@@ -125,6 +125,7 @@ class FixLbmCouple : public Fix {
   // step, flagged once before the first step (no spurious cover/refill)
   std::vector<lbm::coupling::Sphere> restart_spheres_;
   std::vector<lbm::coupling::Body> restart_bodies_;
+  std::vector<lbm::coupling::ParticleCoupling::CachedBody> restart_cache_;  // version 3 files
   bool restore_flags_ = false;
 };
 

@@ -244,12 +244,11 @@ def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path
 def test_restart_continues_the_coupled_run(liggghts_lbm, tmp_path, tolerance):
     """400 LBM steps straight == 200 steps, write_restart, read_restart, 200
     steps (on 2 ranks): the fluid populations (fix lbm/fluid), the held and
-    previous-step forces and the last step's solid nodes (fix lbm/couple) are
-    in the restart file, so the continued run repeats the straight one: bitwise
-    (to the 12 printed digits) with geometry_tolerance 0; with the default 0.1
-    the geometry cache is not in the file, the first step after the restart
-    rebuilds the body at its current position, and the run continues within
-    the cache's error (docs/coupling.md, "Restart")."""
+    previous-step forces, the solid nodes as last flagged and the geometry
+    cache (which bodies hold cached links, built at which xcm; fix lbm/couple)
+    are in the restart file, so the continued run repeats the straight one
+    bitwise (to the 12 printed digits) with and without the cache
+    (docs/coupling.md, "Restart")."""
     couple = f"shrink 0 buoyancy yes geometry_tolerance {tolerance:g}"
     d = tmp_path / "insert"
     d.mkdir()
@@ -266,19 +265,13 @@ def test_restart_continues_the_coupled_run(liggghts_lbm, tmp_path, tolerance):
     rows = {int(r[0]): r for r in straight}
     common = [r for r in cont if int(r[0]) in rows]  # steps 2500, 3000, 3500, 4000, 4001
     assert len(common) >= 5 and int(common[-1][0]) == int(straight[-1, 0])
-    exact = tolerance == 0.0
-    for r in common:  # every printed row after the restart equals (or, cached, follows) the straight run's
+    for r in common:  # every printed row after the restart equals the straight run's
         ref = rows[int(r[0])]
-        keys = ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz", "links", "uncovered", "covered") if exact else \
-            ("z", "vz", "fz")
-        for key in keys:
+        for key in ("z", "vz", "fx", "fy", "fz", "tx", "ty", "tz", "links", "uncovered", "covered"):
             # force/torque components relative to the largest one (2 ranks sum in another order)
             group = {"f": ("fx", "fy", "fz"), "t": ("tx", "ty", "tz")}.get(key[0], (key,))
             scale = max(max(abs(ref[COL[k]]) for k in group), 1e-30)
-            if exact:
-                bound = 1e-10 * scale
-            else:  # position within 1e-3 dx (dx = 0.5 mm), velocity and force within 1 % and 5 %
-                bound = {"z": 5e-7, "vz": 1e-2 * scale, "fz": 5e-2 * scale}[key]
+            bound = 1e-10 * scale
             assert abs(r[COL[key]] - ref[COL[key]]) <= bound, (key, int(r[0]), r[COL[key]], ref[COL[key]])
 
 

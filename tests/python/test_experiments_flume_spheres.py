@@ -107,12 +107,12 @@ def test_flume_with_template_batches_fills_batch_by_batch(tmp_path, liggghts_lbm
 def test_interrupted_flume_run_resumes_to_the_uninterrupted_result(tmp_path, liggghts_lbm):
     """The main run writes a restart file every 0.004 s here; a run killed after its second one and
     continued with ``resume_deck`` (in.resume, the newest complete restart) ends where the straight run
-    ends: same bodies, positions and velocities to the dumps' 6 digits (geometry_tolerance 0, whose
-    restart is bitwise), and the older restart files are pruned to two."""
+    ends: same bodies, positions and velocities to the dumps' 6 digits (the default geometry_tolerance:
+    the cache is in the restart file), and the older restart files are pruned to two."""
     from lbmdem.experiments import runner
 
     def deck(folder):
-        fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5, bulk_tau=1.0, geometry_tolerance=0.0)
+        fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5, bulk_tau=1.0)
         return decks.flume_deck(folder, [], fl, 0.05, n_grains=6, L=0.03, W=0.011, H=0.05, sim_time=0.03,
                                 sphere_diameter=4e-3, rho_s=2500.0, dump_body_every_s=0.002, checkpoint_every_s=0.004)
 
