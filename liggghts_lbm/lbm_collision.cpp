@@ -501,7 +501,6 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           s[i] = A + (rd[i] + c0);
           d[i] = A + (wr[i] + c0);
         }
-#ifndef LBM_TWO_PASS
         // Fused only without body force: with the Guo terms the fused loop
         // ran slower than the two passes (register pressure; interleaved
         // A/B on the flume, docs/performance.md).
@@ -511,9 +510,7 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
             pass_collide<T, R, false, FORCE, false, false, true>(s, d, n, b, k);
           else
             pass_collide<T, R, false, FORCE, false, false, false>(s, d, n, b, k);
-        } else
-#endif
-        {
+        } else {
           pass_moments<T, R, LES, FORCE, BULK, BGK>(s, n, b, k);
           // pass 2 in one loop without body force (periodic 128^3, one core:
           // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop

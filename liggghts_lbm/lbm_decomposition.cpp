@@ -41,18 +41,6 @@ void collective_check(const std::string &local_error, MPI_Comm comm) {
 
 }  // namespace
 
-std::string BlockDecomposition::describe() const {
-  std::ostringstream s;
-  s << "lbm block: rank " << rank << "/" << nranks << " grid loc (" << my_loc[0] << "," << my_loc[1] << ","
-    << my_loc[2] << ") of " << proc_grid[0] << "x" << proc_grid[1] << "x" << proc_grid[2] << ", nodes ["
-    << offset[0] << "," << offset[0] + local_nodes[0] << ")x[" << offset[1] << "," << offset[1] + local_nodes[1]
-    << ")x[" << offset[2] << "," << offset[2] + local_nodes[2] << ") of " << global_nodes[0] << "x"
-    << global_nodes[1] << "x" << global_nodes[2] << ", neighbours x(" << neighbour_rank[0][0] << ","
-    << neighbour_rank[0][1] << ") y(" << neighbour_rank[1][0] << "," << neighbour_rank[1][1] << ") z("
-    << neighbour_rank[2][0] << "," << neighbour_rank[2][1] << ")";
-  return s.str();
-}
-
 BlockDecomposition decompose_block(const int global_nodes[3], const double box_lo[3], double dx,
                                    const double sub_lo[3], const double sub_hi[3], const int proc_grid[3],
                                    const int my_loc[3], const bool periodic[3], MPI_Comm world,

@@ -65,8 +65,6 @@ struct BlockDecomposition {
   long long global_node_count() const {
     return static_cast<long long>(global_nodes[0]) * global_nodes[1] * global_nodes[2];
   }
-  // Human-readable one-line summary of this rank's block (for logs).
-  std::string describe() const;
 };
 
 // Build this rank's block. Arguments are LIGGGHTS's, in SI units:

@@ -419,17 +419,4 @@ void HaloExchange::exchange_field(const Lattice &lattice, std::uint8_t *field, i
   run(field, lattice.cell_count(), ncomp, false, false);
 }
 
-long long HaloExchange::bytes_per_exchange() const {
-  long long bytes = 0;
-  const int per_face = mode_ == HaloMode::kInward ? 5 : kQ;
-  for (int d = 0; d < 3; ++d)
-    for (int side = 0; side < 2; ++side) {
-      const int nb = decomp_.neighbour_rank[d][side];
-      if (nb == MPI_PROC_NULL || nb == decomp_.rank) continue;
-      bytes += static_cast<long long>(layer_cells(n_, d)) * per_face * static_cast<long long>(sizeof(double));
-      // (phase 0 sends 5 slots of the padded layer instead; with kAll also the ghost posts)
-    }
-  return bytes;
-}
-
 }  // namespace lbm

@@ -80,8 +80,6 @@ class HaloExchange {
 
   HaloMode mode() const { return mode_; }
   const BlockDecomposition &decomposition() const { return decomp_; }
-  // Bytes sent by this rank per exchange() call (for the performance notes).
-  long long bytes_per_exchange() const;
 
  private:
   template <typename T>
