@@ -58,8 +58,8 @@ def test_drag_coefficients_reproduce_paper_numbers():
     for m in ("ferguson-church", "clift-gauvin"):
         c2, w2 = settling.sphere_drag_coefficient(4.1e-3, method=m)
         assert w2 == pytest.approx(0.436, rel=0.08)
-    cd = settling.drag_coefficient(0.3, 4e-3)
-    assert cd == pytest.approx(4 * 1471 * 9.81 * 4e-3 / (3 * 1000 * 0.09))
+    cd = settling.drag_coefficient(0.3, 4e-3)  # 4 x 1.471 x 9.81 x 4e-3 / (3 x 0.3^2) = 0.23089 / 0.27
+    assert cd == pytest.approx(0.85514, abs=1e-5)
     s = settling.c_star(0.286, 3.9e-3, 0.67)
     assert s.C_star == pytest.approx(s.C_D_settle * 0.67 / s.C_o)
     assert 1.2 < s.C_star < 1.7
@@ -143,15 +143,21 @@ def test_bed_surface_of_a_fully_mobile_bed_from_concentration():
 
 
 def test_shear_stress_dimensionless_numbers_and_mu_star():
+    # numbers worked by hand from eqs. 1, 2, 4, 5 and 7 of the paper (g = 9.81, rho_s 2471, rho_f 1000):
+    # flow depth H = 0.1 m over the bed, W = 10.5 mm, S = 0.05: hydraulic radius
+    # H W / (2 H + W) = 1.05e-3 / 0.2105 = 4.98812e-3 m; x 2.41 x 1000 x 9.81 x 0.05 = 5.8965 Pa
     H, W, S = 0.1, 0.0105, 0.05
     tb = flume.bed_shear_stress(S, H, W)
-    assert tb == pytest.approx(2.41 * 1000 * 9.81 * S * H * W / (2 * H + W))
-    d = 3.9e-3
-    assert flume.shields(tb, d) == pytest.approx(tb / (1471 * 9.81 * d))
-    assert flume.einstein(1e-5, d) == pytest.approx(1e-5 / (d * np.sqrt(1.471 * 9.81 * d)))
+    assert tb == pytest.approx(5.8965, abs=5e-4)
+    d = 3.9e-3  # tau* = 5.8965 / (1471 x 9.81 x 3.9e-3) = 0.10477, between the paper's two runs (0.113, 0.147)
+    assert flume.shields(tb, d) == pytest.approx(0.10477, abs=5e-5)
+    # q* = 1e-5 / (3.9e-3 x sqrt(1.471 x 9.81 x 3.9e-3)) = 1e-5 / (3.9e-3 x 0.23725) = 0.010808
+    assert flume.einstein(1e-5, d) == pytest.approx(0.010808, abs=2e-6)
+    # mu* = (tan 37 - 0.05) / (tan 24 - 0.05) = (0.75355 - 0.05) / (0.44523 - 0.05) = 1.78012
     mu_s, mu_o = flume.friction_from_repose(37.0), flume.friction_from_repose(24.0)
-    assert flume.mu_star(mu_s, mu_o, S) == pytest.approx((np.tan(np.radians(37)) - S) / (np.tan(np.radians(24)) - S))
-    assert flume.collapse(0.1, 1.4, 1.8) == pytest.approx(0.1 * 1.4 / 1.8)
+    assert mu_s == pytest.approx(0.75355, abs=1e-5) and mu_o == pytest.approx(0.44523, abs=1e-5)
+    assert flume.mu_star(mu_s, mu_o, S) == pytest.approx(1.78012, abs=1e-5)
+    assert flume.collapse(0.1, 1.4, 1.8) == pytest.approx(0.077778, abs=1e-6)  # 0.1 x 1.4 / 1.8
 
 
 def test_transport_fit_recovers_sphere_parameters():
