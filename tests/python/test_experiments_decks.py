@@ -75,6 +75,9 @@ def test_fluid_decks_contents(tmp_path, lib):
     assert f"vector {np.sin(th):.10g} 0 {-np.cos(th):.10g}" in t
     assert "boundary y navier" in t and "boundary zlo noslip boundary zhi freeslip" in t
     assert "gravity_from grav downslope x" in t and "particles_in_region 10" in t
+    # ranks split the flume along x only (LIGGGHTS' default cuts the height for 2 ranks: the bed on one rank)
+    assert "\nprocessors * 1 1\nregion domain" in t
+    assert "\nprocessors * 1 1\nread_restart" in (f.folder / "in.resume").read_text()
     assert "interpolation" not in t  # Bouzidi, the default of lbm/couple
     fs = decks.FluidSpec(dx=1e-3, shrink=0.7, interpolation="simple")
     f2 = decks.flume_deck(tmp_path / "fl2", lib, fs, 0.05, n_grains=10, L=0.03, W=0.011, H=0.05, sim_time=0.1)

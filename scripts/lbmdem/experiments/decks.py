@@ -465,14 +465,16 @@ def check_lattice(lengths: Sequence[float], dx: float, what: str) -> None:
 
 
 def _dem_header(box: Sequence[float], boundary: str, n_types: int, contact: Contact, dt: float, neighbor: float,
-                gravity: Sequence[float], restart: str | None = None) -> str:
-    """Header of a deck: atom style, box (or ``read_restart {restart}``), materials, time step, gravity."""
+                gravity: Sequence[float], restart: str | None = None, processors: str | None = None) -> str:
+    """Header of a deck: atom style, processor grid (LIGGGHTS' choice unless given), box (or ``read_restart
+    {restart}``), materials, time step, gravity."""
     x0, x1, y0, y1, z0, z1 = box
     g = math.sqrt(sum(v * v for v in gravity))
     gv = " ".join(f"{v / g:.10g}" for v in gravity)
     box_lines = (f"read_restart {restart}" if restart is not None else
                  f"region domain block {x0:g} {x1:g} {y0:g} {y1:g} {z0:g} {z1:g} units box\n"
                  f"create_box {n_types} domain")
+    grid = f"processors {processors}\n" if processors else ""
     return f"""shell mkdir post
 atom_style sphere
 atom_modify map array sort 0 0
@@ -480,7 +482,7 @@ boundary {boundary}
 newton off
 communicate single vel yes
 units si
-{box_lines}
+{grid}{box_lines}
 neighbor {neighbor:g} bin
 neigh_modify delay 0
 {_materials(n_types, contact)}
@@ -544,6 +546,11 @@ def flume_walls(W: float, H: float) -> str:
     return "\n".join(f"fix {name} all wall/gran model hooke/stiffness tangential history primitive type 1 {plane} "
                       "absolute_damping on" for name, plane in (("side0", "yplane 0.0"), ("side1", f"yplane {W:g}"),
                                                                 ("floor", "zplane 0.0"), ("lid", f"zplane {H:g}")))
+
+
+# Ranks split the flume along its length only: LIGGGHTS' own choice for 2 ranks cuts the height
+# (the smaller cut), which puts the whole bed, its grains and links on one rank.
+FLUME_PROCESSORS = "* 1 1"
 
 
 def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: FluidSpec, slope: float,
@@ -647,7 +654,7 @@ label fill_done{tag}
                       f"shell mkdir restart\nrestart {ck} restart/flume.*.restart\n")
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
-{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec)}
+{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, processors=FLUME_PROCESSORS)}
 {walls}
 
 {fluid_fix}
@@ -671,7 +678,8 @@ run 1
     resume = f"""# Continues in.flume from one of its restart files:
 #   liggghts_lbm -in in.resume -var restart_file restart/flume.STEP.restart -var resume_tag STEP
 # (lbmdem experiments flume --resume FOLDER picks the newest complete one)
-{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, restart="${restart_file}")}
+{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, restart="${restart_file}",
+             processors=FLUME_PROCESSORS)}
 {walls}
 
 {fluid_resume}
