@@ -1,5 +1,6 @@
 // Run time versus error, and a numerical-stability map, for the D3Q19 core
-// (serial; lattice units). A measurement, not a test: prints tables.
+// (serial: lbm::FluidSolver on MPI_COMM_SELF, the shipped step; lattice
+// units). A measurement, not a test: prints tables.
 //
 //   bench_accuracy [--modes accuracy,stability] [--quick]
 //
@@ -41,9 +42,11 @@
 #include <string>
 #include <vector>
 
+#include "../tests/cpp/test_lbm_common.h"
 #include "lbm_boundary.h"
 #include "lbm_collision.h"
 #include "lbm_lattice.h"
+#include "lbm_solver.h"
 
 using namespace lbm;
 
@@ -54,27 +57,11 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-struct Sim {
-  Lattice lat;
-  BoxBoundaries faces;
-  bool global[6] = {true, true, true, true, true, true};
-  bool periodic[3] = {true, true, true};
-  CollisionParams params;
-  Sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p)
-      : lat(nx, ny, nz, zero3()), faces(f), params(p) {
-    for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == FaceType::kPeriodic;
-    mark_wall_ghosts(lat, faces, global);
-  }
-  static const int *zero3() {
-    static const int z[3] = {0, 0, 0};
-    return z;
-  }
-  void step(StepDiagnostics *diag = nullptr) {
-    copy_periodic_ghosts(lat, periodic);
-    apply_face_boundaries(lat, faces, global, params.force);
-    stream_collide(lat, params, diag);
-  }
-};
+// The shipped solver (lbm::FluidSolver on MPI_COMM_SELF, lattice units,
+// double populations): every step is FluidSolver::step().
+lbm_test::Sim make_sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p) {
+  return lbm_test::Sim(nx, ny, nz, f, p, Precision::kDouble);
+}
 
 struct AccRow {
   std::string flow, scaling, model;
@@ -101,7 +88,7 @@ AccRow poiseuille(int H, CollisionModel model, double tau) {
   const double umax = 0.02;
   const double G = 8.0 * nu * umax / (H * H);
   p.force[0] = G;
-  Sim s(1, H, 1, f, p);
+  lbm_test::Sim s = make_sim(1, H, 1, f, p);
   std::vector<double> ux(H), prev(H, 0.0);
   const auto t0 = Clock::now();
   long steps = 0;
@@ -141,7 +128,7 @@ AccRow taylor_green(int N, CollisionModel model, double tau, double u0, double c
   p.model = model;
   p.tau = tau;
   p.smagorinsky_cs = cs;
-  Sim s(N, N, 1, f, p);
+  lbm_test::Sim s = make_sim(N, N, 1, f, p);
   const double k = 2 * kPi / N;
   const double nu = (tau - 0.5) / 3.0;
   for (int y = 0; y < N; ++y)
@@ -238,7 +225,7 @@ bool shear_layer_survives(int N, CollisionModel model, double tau, double cs, do
   p.magic = magic;
   p.tau = tau;
   p.smagorinsky_cs = cs;
-  Sim s(N, N, 1, f, p);
+  lbm_test::Sim s = make_sim(N, N, 1, f, p);
   const double kappa = 80.0;
   for (int y = 0; y < N; ++y)
     for (int x = 0; x < N; ++x) {
@@ -248,12 +235,10 @@ bool shear_layer_survives(int N, CollisionModel model, double tau, double cs, do
       s.lat.set_equilibrium(s.lat.cell(x, y, 0), 1.0, u);
     }
   for (long t = 0; t < steps; ++t) {
+    s.step();
     if (t % 25 == 24) {
-      StepDiagnostics d;
-      s.step(&d);
-      if (d.nonfinite_cell >= 0 || !(d.max_speed <= 0.5)) return false;
-    } else {
-      s.step();
+      const FluidDiagnostics d = s.solver.diagnostics();
+      if (d.nonfinite_node >= 0 || !(d.max_speed <= 0.5)) return false;
     }
   }
   return true;

@@ -10,6 +10,8 @@
 //   build/benchmarks/bench_contact_stability [--steps N] [--dt 1.8e-5,3.6e-5,7.2e-5]
 //       [--flow 0.3] [--rho-s 2500] [--spheres 8] [--bulk-tau 1] [--no-hydro] [--no-average]
 //       [--simple] [--no-conversion] [--no-galilean] [--neq] [--cs C] [--trace FILE]
+#include <mpi.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -38,6 +40,7 @@ std::vector<double> parse_list(const char *s) {
 }  // namespace
 
 int main(int argc, char **argv) {
+  MPI_Init(&argc, &argv);  // the scene runs lbm::FluidSolver on MPI_COMM_SELF
   Setup su;
   int steps = 3000;
   double flow = 0.0;
@@ -77,6 +80,7 @@ int main(int argc, char **argv) {
                   "       [--no-hydro] [--no-average] [--simple] [--no-conversion] [--no-galilean] [--neq] [--cs C]\n"
                   "       [--trace FILE]\n",
                   argv[0]);
+      MPI_Finalize();
       return std::strcmp(argv[i], "--help") ? 1 : 0;
     }
   }
@@ -97,5 +101,6 @@ int main(int argc, char **argv) {
     std::printf("\n");
     std::fflush(stdout);
   }
+  MPI_Finalize();
   return 0;
 }

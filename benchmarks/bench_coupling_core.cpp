@@ -2,7 +2,7 @@
 // the flume-like scene of issue 3 -- a 240 x 22 x 300 lattice (x periodic,
 // no-slip y and z faces), N multisphere bodies of 20 spheres each, moving and
 // rotating every LBM step -- timed per LBM step, split into
-//   fluid:    box-face walls + fused stream-collide kernel (no hook),
+//   fluid:    box-face walls + stream-collide kernel (FluidSolver's timers),
 //   coupling: flagging, refill, link geometry (search + exact q), link
 //             populations (Bouzidi + momentum exchange).
 // A measurement, not a test: prints figures (medians over the timed steps).
@@ -34,11 +34,11 @@
 #include <string>
 #include <vector>
 
+#include <mpi.h>
+
 #include "coupling_core.h"
-#include "lbm_boundary.h"
-#include "lbm_collision.h"
-#include "lbm_coupling_hook.h"
-#include "lbm_lattice.h"
+#include "lbm_decomposition.h"
+#include "lbm_solver.h"
 #include "lbm_units.h"
 
 using namespace lbm;
@@ -168,52 +168,42 @@ struct Result {
 };
 
 Result run(int nbodies, double shrink, int steps, const std::vector<Grain> &library) {
-  const int n[3] = {240, 22, 300};
-  const int zero[3] = {0, 0, 0};
-  Lattice lat(n[0], n[1], n[2], zero);
-  const UnitConverter units(1.0, 1.0, 1.0);
-  CollisionParams cp;
-  cp.model = CollisionModel::kTRT;
-  cp.tau = 0.52;
-  cp.force[0] = 1e-6;
-  BoxBoundaries faces;
-  for (int f = 2; f < 6; ++f) faces.face[f].type = FaceType::kNoSlip;
-  const bool global_face[6] = {true, true, true, true, true, true};
+  // the shipped step (lbm::FluidSolver on MPI_COMM_SELF, the coupling as its
+  // hook) in lattice units: dx = dt = rho = 1
+  const int n[3] = {240, 22, 300}, grid[3] = {1, 1, 1};
+  SolverParams sp;
+  for (int d = 0; d < 3; ++d) {
+    sp.box_lo[d] = 0.0;
+    sp.box_hi[d] = n[d];
+  }
+  sp.units = UnitConverter(1.0, 1.0, 1.0);
+  sp.collision.model = CollisionModel::kTRT;
+  sp.collision.tau = 0.52;
+  sp.body_acceleration_si[0] = 1e-6;
+  sp.init_velocity_si[0] = 0.02;
+  for (int f = 2; f < 6; ++f) sp.faces.face[f].type = FaceType::kNoSlip;
+  sp.check_every = 0;
   const bool periodic[3] = {true, false, false};
-  mark_wall_ghosts(lat, faces, global_face);
-  const double u0[3] = {0.02, 0.0, 0.0};
-  for (std::size_t c = 0; c < lat.cell_count(); ++c) lat.set_equilibrium(c, 1.0, u0);
+  FluidSolver solver(decompose_uniform(n, grid, periodic, MPI_COMM_SELF), sp);
 
   Scene scene = make_scene(nbodies, shrink, n, 2023u, library);
   std::vector<Sphere> spheres;
   ParticleCoupling cpl;
-  StepDiagnostics diag;
+  solver.add_hook(&cpl);
   std::vector<double> t_fluid, t_flag, t_refill, t_geom, t_pop;
   double links = 0, solid = 0, fallbacks = 0, uncovered = 0;
   const int warmup = 3;
   for (int step = 0; step < warmup + steps; ++step) {
     scene_spheres(scene, spheres);
     cpl.set_particles(spheres, scene.bodies);
-    FluidContext ctx{lat,       units, {0.5, 0.5, 0.5}, {0, 0, 0}, {double(n[0]), double(n[1]), double(n[2])},
-                     {true, false, false}, {cp.force[0], cp.force[1], cp.force[2]}, {0, 0, 0}, step};
-    const auto before = cpl.timing();
-    copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
-    cpl.update_geometry(ctx);
-    copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
-    const auto t1 = Clock::now();
-    apply_face_boundaries(lat, faces, global_face, cp.force);
-    const auto t2 = Clock::now();
-    cpl.before_collide(ctx);
-    const auto t3 = Clock::now();
-    stream_collide(lat, cp, &diag);
-    const auto t4 = Clock::now();
+    const lbm::coupling::CouplingTiming before = cpl.timing();
+    const StepTiming fluid_before = solver.timing();
+    solver.step();
     advance_scene(scene, n[0]);
     if (step < warmup) continue;
-    const auto &tm = cpl.timing();
-    const auto secs = [](Clock::time_point a, Clock::time_point b) {
-      return std::chrono::duration<double>(b - a).count();
-    };
-    t_fluid.push_back(secs(t1, t2) + secs(t3, t4));
+    const lbm::coupling::CouplingTiming &tm = cpl.timing();
+    const StepTiming &ft = solver.timing();
+    t_fluid.push_back((ft.walls - fluid_before.walls) + (ft.kernel - fluid_before.kernel));
     t_flag.push_back(tm.flag - before.flag);
     t_refill.push_back(tm.refill - before.refill);
     t_geom.push_back(tm.link_geometry - before.link_geometry);
@@ -230,6 +220,7 @@ Result run(int nbodies, double shrink, int steps, const std::vector<Grain> &libr
 }  // namespace
 
 int main(int argc, char **argv) {
+  MPI_Init(&argc, &argv);
   std::vector<int> bodies = {250, 500, 1000, 2000};
   double shrink = 0.7;
   int steps = 20;
@@ -250,12 +241,14 @@ int main(int argc, char **argv) {
     } else {
       std::fprintf(stderr, "usage: %s [--bodies 250,500,1000,2000] [--shrink 0.7] [--steps 20] [--templates DIR] [--dx 5e-4]\n",
                    argv[0]);
+      MPI_Finalize();
       return arg == "--help" || arg == "-h" ? 0 : 1;
     }
   }
   const std::vector<Grain> library = templates.empty() ? std::vector<Grain>() : read_templates(templates, dx);
   if (!templates.empty() && library.empty()) {
     std::fprintf(stderr, "no *.multisphere templates in %s\n", templates.c_str());
+    MPI_Finalize();
     return 1;
   }
   std::printf("coupling core, lattice 240 x 22 x 300, Sk = %.2f, grains: %s, %d timed LBM steps (medians, ms per "
@@ -276,5 +269,6 @@ int main(int argc, char **argv) {
                 1e3 * r.geometry, 1e3 * r.populations, cpl / r.fluid);
     std::fflush(stdout);
   }
+  MPI_Finalize();
   return 0;
 }

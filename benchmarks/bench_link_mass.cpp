@@ -8,16 +8,20 @@
 // simple bounce-back is. See docs/coupling.md, "Limitations".
 //
 //   build/benchmarks/bench_link_mass
+#include <mpi.h>
+
 #include <cstdio>
 #include <vector>
 
 #include "../tests/cpp/test_coupling_common.h"
 
-int main() {
+int main(int argc, char **argv) {
+  MPI_Init(&argc, &argv);  // the solver runs on MPI_COMM_SELF
   for (int interp = 1; interp >= 0; --interp) {
     const int L = 24;
-    cpltest::Sim s(L, L, L, 0.5005);
-    s.cp.smagorinsky_cs = 0.17;
+    lbm::CollisionParams cp = cpltest::Sim::collision(0.5005);
+    cp.smagorinsky_cs = 0.17;
+    cpltest::Sim s(L, L, L, cp);
     s.cpl.options().interpolated = interp != 0;
     s.set_force(2e-6, 0, 0);
     std::vector<lbm::coupling::Sphere> sp;
@@ -41,10 +45,11 @@ int main() {
         } else {
           std::printf("%-8s fluid nodes %lld, mean rho %.6f -> %.6f over 3900 steps (%.2e per step), max |u| %.4f\n",
                       interp ? "bouzidi" : "simple", cnt, m0 / n0, mass / cnt, (mass / cnt - m0 / n0) / 3900,
-                      s.diag.max_speed);
+                      s.solver.diagnostics().max_speed);
         }
       }
     }
   }
+  MPI_Finalize();
   return 0;
 }

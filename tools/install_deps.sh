@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Installs what the project needs on a fresh Debian 12 machine (as root):
-# LIGGGHTS 3.8, Open MPI, Eigen, VTK 9, GoogleTest, and the Python package.
+# LIGGGHTS 3.8, Open MPI, VTK 9, GoogleTest, and the Python package (curl and
+# xz-utils fetch and unpack the LIGGGHTS source for tools/build_into_liggghts.sh).
 # Idempotent: skips what is already there.
 set -euo pipefail
-APT_PACKAGES=(liggghts libliggghts-dev liggghts-doc libopenmpi-dev openmpi-bin libeigen3-dev
-              libvtk9-dev libgtest-dev cmake g++ make)
+APT_PACKAGES=(liggghts libliggghts-dev liggghts-doc libopenmpi-dev openmpi-bin
+              libvtk9-dev libgtest-dev cmake g++ make curl xz-utils)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

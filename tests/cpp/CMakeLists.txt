@@ -1,11 +1,22 @@
 # C++ unit tests (GoogleTest from Debian's googletest/libgtest-dev); one
-# executable per test_*.cpp file, each registered with ctest.
+# executable per test_*.cpp file (but test_main_mpi.cpp, their main), each
+# registered with ctest.
 find_package(GTest REQUIRED)
 file(GLOB LBM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+# The tests' main(): MPI_Init / RUN_ALL_TESTS / MPI_Finalize (the physics
+# tests drive lbm::FluidSolver on MPI_COMM_SELF), instead of GTest::gtest_main.
+list(FILTER LBM_TEST_SOURCES EXCLUDE REGEX "/test_main_mpi\\.cpp$")
+add_library(lbm_test_main STATIC ${CMAKE_CURRENT_SOURCE_DIR}/test_main_mpi.cpp)
+target_link_libraries(lbm_test_main PUBLIC GTest::gtest MPI::MPI_CXX PRIVATE lbm_warnings)
 foreach(src ${LBM_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE lbm_core GTest::gtest GTest::gtest_main lbm_warnings)
+  # lattice-core tests see only the lattice core's library
+  if(name MATCHES "^test_lbm_")
+    target_link_libraries(${name} PRIVATE lbm_lattice GTest::gtest lbm_test_main lbm_warnings)
+  else()
+    target_link_libraries(${name} PRIVATE lbm_coupling GTest::gtest lbm_test_main lbm_warnings)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
 # The physics tests again with single-precision population storage
@@ -21,20 +32,9 @@ endforeach()
 # main() (MPI_Init + gtest) and runs under mpirun with 1, 2 and 4 ranks
 # (--oversubscribe: CI has 2 cores). Not picked up by the test_*.cpp glob.
 set(LBM_MPI_TESTS mpi_test_halo mpi_test_vtk)
-set(LBM_MPI_TEST_DEFS "")
-if(EXISTS ${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_collision.cpp)
-  list(APPEND LBM_MPI_TEST_DEFS LBM_TEST_HAVE_KERNEL=1)
-endif()
-if(EXISTS ${CMAKE_SOURCE_DIR}/liggghts_lbm/lbm_boundary.cpp)
-  list(APPEND LBM_MPI_TEST_DEFS LBM_TEST_HAVE_BOUNDARY=1)
-endif()
 foreach(name ${LBM_MPI_TESTS})
-  if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cpp)
-    continue()
-  endif()
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE lbm_core GTest::gtest lbm_warnings)
-  target_compile_definitions(${name} PRIVATE ${LBM_MPI_TEST_DEFS})
+  target_link_libraries(${name} PRIVATE lbm_lattice GTest::gtest lbm_warnings)
   foreach(np 1 2 4)
     add_test(NAME ${name}_np${np}
              COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${np} --oversubscribe ${MPIEXEC_PREFLAGS}
@@ -45,3 +45,11 @@ foreach(name ${LBM_MPI_TESTS})
   endforeach()
 endforeach()
 # ---- end MPI tests ---------------------------------------------------------
+
+# The layer check (cmake/check_layers.cmake) rejects an upward include: a
+# lattice-core file of the fixture includes a coupling header.
+add_test(NAME layer_check_rejects_an_upward_include
+         COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR}/tests/data/layers_upward
+                 -P ${CMAKE_SOURCE_DIR}/cmake/check_layers.cmake)
+set_tests_properties(layer_check_rejects_an_upward_include PROPERTIES
+  PASS_REGULAR_EXPRESSION "lbm_fixture.h \\(layer 0\\) includes \"coupling_fixture.h\" \\(layer 1\\)")

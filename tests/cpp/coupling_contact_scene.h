@@ -63,14 +63,15 @@ inline Result run(const Setup &su, double dt_lbm_req, int steps, double flow_spe
   // the flume's cross-section: W = 10.5 mm (21 nodes) between no-slip side
   // walls, no-slip floor, free-slip lid, periodic streamwise
   const int nx = 32, ny = 21, nz = 36;
-  cpltest::Sim s(nx, ny, nz, tau);
+  lbm::CollisionParams cp = cpltest::Sim::collision(tau);
+  cp.smagorinsky_cs = su.cs_les;
+  cp.bulk_tau = su.bulk_tau;
+  lbm::BoxBoundaries walls;
+  walls.face[2].type = walls.face[3].type = lbm::FaceType::kNoSlip;
+  walls.face[4].type = lbm::FaceType::kNoSlip;
+  walls.face[5].type = lbm::FaceType::kFreeSlip;
+  cpltest::Sim s(nx, ny, nz, cp, walls);
   s.cpl.options() = su.coupling;
-  s.cp.smagorinsky_cs = su.cs_les;
-  s.cp.bulk_tau = su.bulk_tau;
-  s.faces.face[2].type = s.faces.face[3].type = lbm::FaceType::kNoSlip;
-  s.faces.face[4].type = lbm::FaceType::kNoSlip;
-  s.faces.face[5].type = lbm::FaceType::kFreeSlip;
-  s.setup_walls();
   // body force on the fluid for about flow_speed [m/s] at the lid (open channel, no particles)
   const double u_lat = flow_speed * dt / su.dx;
   s.set_force(u_lat > 0 ? 2.0 * s.nu() * u_lat / (double(nz) * nz) : 0.0, 0, 0);
@@ -129,12 +130,13 @@ inline Result run(const Setup &su, double dt_lbm_req, int steps, double flow_spe
     }
     s.cpl.set_particles(spheres, bodies);
     s.step();
-    if (s.diag.nonfinite_cell >= 0 || !(s.diag.max_speed < 0.3 * std::sqrt(3.0))) {
+    const lbm::FluidDiagnostics diag = s.solver.diagnostics();
+    if (diag.nonfinite_node >= 0 || !(diag.max_speed < 0.3 * std::sqrt(3.0))) {
       res.blew_up = true;
       res.steps = n;
       break;
     }
-    res.max_mach = std::max(res.max_mach, s.diag.max_speed * std::sqrt(3.0));
+    res.max_mach = std::max(res.max_mach, diag.max_speed * std::sqrt(3.0));
     for (int i = 0; i < n_spheres; ++i)
       for (int d = 0; d < 3; ++d) {
         const double f = s.cpl.force()[3 * i + d];

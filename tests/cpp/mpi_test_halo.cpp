@@ -8,7 +8,7 @@
 //    (periodic) image, for every processor grid that fits the rank count
 //    (1x1x1; 2x1x1, 1x2x1, 1x1x2; 4x1x1, 1x4x1, 1x1x4, 2x2x1, 2x1x2, 1x2x2),
 //    all periodicity patterns, both halo modes, node types and fields.
-//  * Fluid (when the core kernel is built, LBM_TEST_HAVE_KERNEL): 200 steps of
+//  * Fluid: 200 steps of
 //    a randomly perturbed box with TRT (+LES, body force) gathered to rank 0
 //    are bitwise identical to a serial run computed on rank 0.
 #include <gtest/gtest.h>
@@ -28,12 +28,8 @@
 #include "lbm_restart.h"
 #include "lbm_solver.h"
 #include <memory>
-#ifdef LBM_TEST_HAVE_KERNEL
 #include "lbm_collision.h"
-#endif
-#ifdef LBM_TEST_HAVE_BOUNDARY
 #include "lbm_boundary.h"
-#endif
 
 using namespace lbm;
 
@@ -375,7 +371,6 @@ TEST(Halo, LatticeMismatchThrows) {
 // ---------------------------------------------------------------------------
 // Full fluid run: parallel == serial, bitwise
 
-#ifdef LBM_TEST_HAVE_KERNEL
 namespace {
 
 double hash01(unsigned long long k) {
@@ -413,7 +408,6 @@ void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, i
         lat.set_equilibrium(lat.cell(x, y, z), 1.0 + 0.02 * (hash01(7 * key + 5) - 0.5), u);
       }
   HaloExchange halo(b, mode);
-#ifdef LBM_TEST_HAVE_BOUNDARY
   BoxBoundaries faces;
   for (int d = 0; d < 3; ++d)
     for (int s = 0; s < 2; ++s) faces.face[2 * d + s].type = fc.periodic[d] ? FaceType::kPeriodic : FaceType::kNoSlip;
@@ -426,12 +420,9 @@ void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, i
   }
   mark_wall_ghosts(lat, faces, b.is_global_face);
   halo.exchange_node_types(lat);
-#endif
   for (int s = 0; s < steps; ++s) {
     halo.exchange(lat);
-#ifdef LBM_TEST_HAVE_BOUNDARY
     if (fc.walls) apply_face_boundaries(lat, faces, b.is_global_face, fc.params.force);
-#endif
     stream_collide(lat, fc.params, nullptr);
   }
 }
@@ -523,7 +514,6 @@ TEST(HaloFluid, PeriodicBoxBGKBitwiseEqualsSerial) {
   compare_with_serial(fc, 200);
 }
 
-#ifdef LBM_TEST_HAVE_BOUNDARY
 TEST(HaloFluid, FlumeWallsBitwiseEqualsSerial) {
   // periodic x, Navier-slip y walls, no-slip bottom, free-slip top, body force
   FluidCase fc{{12, 8, 6}, {true, false, false}, true, {}};
@@ -563,7 +553,6 @@ TEST(HaloFluid, FlumeWallsInwardHaloBitwiseEqualsSerial) {
   fc.parallel_halo = HaloMode::kInward;
   compare_with_serial(fc, 200);
 }
-#endif
 
 TEST(HaloFluid, PeriodicBoxInwardHaloBitwiseEqualsSerial) {
   FluidCase fc{{12, 10, 8}, {true, true, true}, false, {}};
@@ -572,7 +561,6 @@ TEST(HaloFluid, PeriodicBoxInwardHaloBitwiseEqualsSerial) {
   fc.parallel_halo = HaloMode::kInward;
   compare_with_serial(fc, 200);
 }
-#endif  // LBM_TEST_HAVE_KERNEL
 
 // ---------------------------------------------------------------------------
 
@@ -601,7 +589,6 @@ int main(int argc, char **argv) {
   return worst;
 }
 
-#ifdef LBM_TEST_HAVE_BOUNDARY
 namespace {
 std::unique_ptr<FluidSolver> flume_solver(Precision prec) {
   const int N[3] = {10, 7, 6};
@@ -670,4 +657,3 @@ TEST(FluidRestart, ContinuesBitwiseFromEvenAndOddStepsAndReadsVersion1) {
       }
     }
 }
-#endif

@@ -24,11 +24,11 @@ struct CouetteResult {
 CouetteResult couette(double q_lo, double q_hi, double tau, lbm::CollisionModel model, bool interpolated = true,
                       bool mass_conserving = false) {
   const int nx = 4, ny = 4, nz = 16;
-  Sim s(nx, ny, nz, tau, model);
   // z faces are walls (behind the plates) so that the plates have no periodic
   // images along z.
-  s.faces.face[4].type = s.faces.face[5].type = lbm::FaceType::kNoSlip;
-  s.setup_walls();
+  lbm::BoxBoundaries walls;
+  walls.face[4].type = walls.face[5].type = lbm::FaceType::kNoSlip;
+  Sim s(nx, ny, nz, tau, model, walls);
   s.cpl.options().interpolated = interpolated;
   s.cpl.options().mass_conserving = mass_conserving;
   const double R = 1.0e6;

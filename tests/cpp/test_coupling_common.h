@@ -1,5 +1,8 @@
-// Shared harness of the coupling tests: a serial lattice with periodic box
-// faces (or walls), the core's kernel, and one ParticleCoupling hook.
+// Shared harness of the coupling tests: the shipped lbm::FluidSolver on one
+// serial block (MPI_COMM_SELF, lattice units; test_lbm_common.h) with
+// periodic box faces (or walls) and one ParticleCoupling registered as its
+// hook, so that every step is the solver's coupled step (halo, the hook's
+// update_geometry, second halo, walls, before_collide, kernel, after_step).
 #pragma once
 
 #include <cmath>
@@ -11,6 +14,7 @@
 #include "lbm_collision.h"
 #include "lbm_coupling_hook.h"
 #include "lbm_lattice.h"
+#include "lbm_solver.h"
 #include "lbm_units.h"
 #include "test_lbm_common.h"
 
@@ -22,54 +26,42 @@ using lbm::coupling::Sphere;
 
 struct Sim {
   int n[3];
-  lbm::Lattice lat;
-  lbm::UnitConverter units{1.0, 1.0, 1.0};
-  lbm::CollisionParams cp;
-  lbm::BoxBoundaries faces;
-  bool periodic[3] = {true, true, true};
-  bool global_face[6] = {true, true, true, true, true, true};
+  lbm::FluidSolver solver;
+  // views of the solver's own (faces and collision parameters are fixed at
+  // construction; the body force changes through set_force)
+  lbm::Lattice &lat;
+  const lbm::UnitConverter &units;
+  const lbm::CollisionParams &cp;
+  const lbm::BoxBoundaries &faces;
   ParticleCoupling cpl;
-  long step_count = 0;
-  lbm::StepDiagnostics diag;
 
-  Sim(int nx, int ny, int nz, double tau, lbm::CollisionModel model = lbm::CollisionModel::kTRT)
-      : n{nx, ny, nz}, lat(nx, ny, nz, zero3(), 1.0, lbm_test::test_precision()) {
-    cp.model = model;
-    cp.tau = tau;
+  // faces: box-face boundaries (default: all periodic)
+  Sim(int nx, int ny, int nz, double tau, lbm::CollisionModel model = lbm::CollisionModel::kTRT,
+      const lbm::BoxBoundaries &faces = lbm::BoxBoundaries())
+      : Sim(nx, ny, nz, collision(tau, model), faces) {}
+  Sim(int nx, int ny, int nz, const lbm::CollisionParams &p, const lbm::BoxBoundaries &f = lbm::BoxBoundaries())
+      : n{nx, ny, nz},
+        solver(lbm_test::serial_block(nx, ny, nz, f),
+               lbm_test::serial_params(nx, ny, nz, f, p, lbm_test::test_precision())),
+        lat(solver.lattice()),
+        units(solver.units()),
+        cp(solver.collision()),
+        faces(solver.params().faces) {
+    solver.add_hook(&cpl);
   }
-  static const int *zero3() {
-    static const int z[3] = {0, 0, 0};
-    return z;
+  static lbm::CollisionParams collision(double tau, lbm::CollisionModel model = lbm::CollisionModel::kTRT) {
+    lbm::CollisionParams p;
+    p.model = model;
+    p.tau = tau;
+    return p;
   }
   double nu() const { return (cp.tau - 0.5) / 3.0; }
+  // Body force density (lattice units = the body acceleration at dx = dt = rho = 1).
   void set_force(double fx, double fy, double fz) {
-    cp.force[0] = fx;
-    cp.force[1] = fy;
-    cp.force[2] = fz;
+    const double a[3] = {fx, fy, fz};
+    solver.set_body_acceleration_si(a);
   }
-  // Call after changing faces.
-  void setup_walls() {
-    for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == lbm::FaceType::kPeriodic;
-    lbm::mark_wall_ghosts(lat, faces, global_face);
-  }
-  lbm::FluidContext context() {
-    lbm::FluidContext ctx{lat, units, {0.5, 0.5, 0.5}, {0, 0, 0}, {double(n[0]), double(n[1]), double(n[2])},
-                          {periodic[0], periodic[1], periodic[2]}, {cp.force[0], cp.force[1], cp.force[2]},
-                          {0, 0, 0}, step_count};
-    return ctx;
-  }
-  void step() {
-    // FluidSolver's coupled step order: halo, phase 1 (owned nodes), second
-    // halo, walls, phase 2
-    lbm::copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
-    lbm::FluidContext ctx = context();
-    cpl.update_geometry(ctx);
-    lbm::copy_periodic_ghosts(lat, periodic, /*ghost_posts=*/true);
-    lbm::apply_face_boundaries(lat, faces, global_face, cp.force);
-    cpl.before_collide(ctx);
-    lbm::stream_collide(lat, cp, &diag);
-    ++step_count;
-  }
+  void step() { solver.step(); }
   // Sum of u over owned fluid nodes (Guo-corrected) and the fluid node count.
   void fluid_velocity_sum(double sum[3], long long &count) const {
     sum[0] = sum[1] = sum[2] = 0.0;

@@ -23,9 +23,9 @@ double max_abs(const std::vector<double> &v) {
 }  // namespace
 
 TEST(CouplingContact, SphereTouchingNoSlipWallAtRestFeelsNoForce) {
-  Sim s(24, 24, 24, 0.8);
-  s.faces.face[2].type = s.faces.face[3].type = lbm::FaceType::kNoSlip;  // y walls at y = -0.5 and 23.5
-  s.setup_walls();
+  lbm::BoxBoundaries walls;
+  walls.face[2].type = walls.face[3].type = lbm::FaceType::kNoSlip;  // y walls at y = -0.5 and 23.5
+  Sim s(24, 24, 24, 0.8, lbm::CollisionModel::kTRT, walls);
   const double zero[3] = {0, 0, 0};
   s.init_uniform(1.0, zero);
   // radius 5, surface 0.1 lu above the ylo wall: its lowest nodes lie in the

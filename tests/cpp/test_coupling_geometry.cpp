@@ -100,5 +100,5 @@ TEST(CouplingGeometry, CoverUncoverKeepsTypesConsistent) {
       for (int xx = 0; xx < n; ++xx) solid_now += s.lat.node_type(s.lat.cell(xx, y, z)) == lbm::kSolid;
   EXPECT_EQ(solid_now, s.cpl.stats().solid_nodes);
   EXPECT_EQ(covered - uncovered, solid_now);
-  EXPECT_LT(s.diag.nonfinite_cell, 0);
+  EXPECT_LT(s.solver.diagnostics().nonfinite_node, 0);
 }

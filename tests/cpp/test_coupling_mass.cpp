@@ -17,8 +17,9 @@ namespace {
 // (r 0.85-1.85 dx, like Sk-shrunk gravel constituents) in a driven periodic 16^3 box
 double pack_density_drift(bool mass_conserving, int steps) {
   const int L = 16;
-  cpltest::Sim s(L, L, L, 0.5005);
-  s.cp.smagorinsky_cs = 0.17;
+  lbm::CollisionParams cp = cpltest::Sim::collision(0.5005);
+  cp.smagorinsky_cs = 0.17;
+  cpltest::Sim s(L, L, L, cp);
   s.cpl.options().mass_conserving = mass_conserving;
   s.set_force(2e-6, 0, 0);
   std::vector<lbm::coupling::Sphere> sp;

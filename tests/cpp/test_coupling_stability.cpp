@@ -25,10 +25,11 @@ TEST(CouplingStability, BodyAtLatticeSpeed0p1For1e4Steps) {
     s.cpl.set_particles({cpltest::sphere(x[0], x[1], x[2], 3.5, 0), cpltest::sphere(x[0] + 1.5, x[1], x[2], 2.5, 0)},
                         {b});
     s.step();
-    ASSERT_LT(s.diag.nonfinite_cell, 0) << "step " << k;
+    const lbm::FluidDiagnostics d = s.solver.diagnostics();
+    ASSERT_LT(d.nonfinite_node, 0) << "step " << k;
     fallbacks += s.cpl.stats().fallbacks;
     uncovered += s.cpl.stats().uncovered;
-    max_speed = std::max(max_speed, s.diag.max_speed);
+    max_speed = std::max(max_speed, d.max_speed);
     for (int d = 0; d < 3; ++d) {
       x[d] += v[d];
       if (x[d] >= L) x[d] -= L;
@@ -67,9 +68,10 @@ TEST(CouplingStability, DensePackOfBodiesInContactFor1e4Steps) {
     }
     s.cpl.set_particles(sp, bodies);
     s.step();
-    ASSERT_LT(s.diag.nonfinite_cell, 0) << "step " << k;
+    const lbm::FluidDiagnostics d = s.solver.diagnostics();
+    ASSERT_LT(d.nonfinite_node, 0) << "step " << k;
     fallbacks += s.cpl.stats().fallbacks;
-    max_speed = std::max(max_speed, s.diag.max_speed);
+    max_speed = std::max(max_speed, d.max_speed);
   }
   std::printf("[ RESULT ] dense pack, 1e4 steps: max |u| = %.4f, simple-BB fallbacks %lld (%.2f per step)\n",
               max_speed, fallbacks, fallbacks / 1e4);

@@ -1,6 +1,10 @@
-// Shared helpers for the lattice-core tests (test_lbm_*.cpp): a tiny serial
-// driver doing the documented step order (periodic copy, walls, kernel, swap).
+// Shared helpers for the lattice-core tests (test_lbm_*.cpp): a serial
+// driver around the shipped lbm::FluidSolver (one block on MPI_COMM_SELF,
+// lattice units dx = dt = rho0 = 1), so that every step is FluidSolver::step()
+// (halo exchange, box-face walls, kernel; lbm_solver.h).
 #pragma once
+
+#include <mpi.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -9,7 +13,10 @@
 
 #include "lbm_boundary.h"
 #include "lbm_collision.h"
+#include "lbm_decomposition.h"
 #include "lbm_lattice.h"
+#include "lbm_solver.h"
+#include "lbm_units.h"
 
 namespace lbm_test {
 
@@ -35,28 +42,55 @@ inline double bound(double double_bound, double single_bound) {
   return testing_single() ? single_bound : double_bound;
 }
 
+// One block holding the whole nx x ny x nz lattice on MPI_COMM_SELF; a
+// dimension is periodic where its lower face is. MPI must be initialised (the
+// tests' main, test_main_mpi.cpp, and the benchmark drivers do it).
+inline BlockDecomposition serial_block(int nx, int ny, int nz, const BoxBoundaries &faces) {
+  const int n[3] = {nx, ny, nz}, grid[3] = {1, 1, 1};
+  bool periodic[3];
+  for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == FaceType::kPeriodic;
+  return decompose_uniform(n, grid, periodic, MPI_COMM_SELF);
+}
+
+// Solver parameters in lattice units: box [0, n), the collision p with its
+// force density p.force given as the body acceleration (dx = dt = rho = 1:
+// FluidSolver::set_body_acceleration_si turns it into the same force
+// density), no periodic NaN/Mach checks (the tests check what they need).
+inline SolverParams serial_params(int nx, int ny, int nz, const BoxBoundaries &faces, const CollisionParams &p,
+                                  Precision prec) {
+  SolverParams sp;
+  const int n[3] = {nx, ny, nz};
+  for (int d = 0; d < 3; ++d) {
+    sp.box_lo[d] = 0.0;
+    sp.box_hi[d] = n[d];
+    sp.body_acceleration_si[d] = p.force[d];
+  }
+  sp.units = UnitConverter(1.0, 1.0, 1.0);
+  sp.collision = p;
+  sp.faces = faces;
+  sp.check_every = 0;
+  sp.precision = prec;
+  return sp;
+}
+
+// A FluidSolver with the whole lattice; lat, faces, periodic and params are
+// views of the solver's own (the solver takes faces and collision parameters
+// at construction only).
 struct Sim {
-  Lattice lat;
-  BoxBoundaries faces;
-  bool global[6] = {true, true, true, true, true, true};
-  bool periodic[3] = {true, true, true};
-  CollisionParams params;
+  FluidSolver solver;
+  Lattice &lat;
+  const BoxBoundaries &faces;
+  const bool (&periodic)[3];
+  const CollisionParams &params;
 
   Sim(int nx, int ny, int nz, const BoxBoundaries &f, const CollisionParams &p,
       Precision prec = test_precision())
-      : lat(nx, ny, nz, zero3(), 1.0, prec), faces(f), params(p) {
-    for (int d = 0; d < 3; ++d) periodic[d] = faces.face[2 * d].type == FaceType::kPeriodic;
-    mark_wall_ghosts(lat, faces, global);
-  }
-  static const int *zero3() {
-    static const int z[3] = {0, 0, 0};
-    return z;
-  }
-  void step(StepDiagnostics *diag = nullptr) {
-    copy_periodic_ghosts(lat, periodic);
-    apply_face_boundaries(lat, faces, global, params.force);
-    stream_collide(lat, params, diag);
-  }
+      : solver(serial_block(nx, ny, nz, f), serial_params(nx, ny, nz, f, p, prec)),
+        lat(solver.lattice()),
+        faces(solver.params().faces),
+        periodic(solver.decomposition().periodic),
+        params(solver.collision()) {}
+  void step() { solver.step(); }
   void steps(int n) {
     for (int s = 0; s < n; ++s) step();
   }

@@ -106,6 +106,40 @@ TEST(LbmTaylorGreen, SmagorinskyIncreasesDissipation) {
   EXPECT_LT(r2, 10.0 * r0);
 }
 
+namespace {
+
+// Hook that checks, in every step of the solver it is registered with, the
+// LES kernel instantiation with Cs = 0 against the step's own kernel: before
+// the kernel (halo and walls done) it runs stream_collide_les_kernel on a copy
+// of the lattice, after the step the copy must equal the lattice bitwise.
+struct LesKernelProbe : CouplingHook {
+  const CollisionParams *params = nullptr;
+  Lattice copy;
+  int steps = 0, differing = 0;
+  void before_collide(FluidContext &ctx) override {
+    copy = ctx.lattice;
+    stream_collide_les_kernel(copy, *params, nullptr);
+  }
+  void after_step(FluidContext &ctx) override {
+    ++steps;
+    if (std::memcmp(copy.slot_address(0), ctx.lattice.slot_address(0), copy.population_bytes()) != 0) ++differing;
+  }
+};
+
+// Post values of the owned nodes of a and b bitwise equal.
+bool owned_posts_equal(const Lattice &a, const Lattice &b) {
+  for (int z = 0; z < a.nz(); ++z)
+    for (int y = 0; y < a.ny(); ++y)
+      for (int x = 0; x < a.nx(); ++x)
+        for (int i = 0; i < kQ; ++i) {
+          const double va = a.post(i, a.cell(x, y, z)), vb = b.post(i, b.cell(x, y, z));
+          if (std::memcmp(&va, &vb, sizeof va) != 0) return false;
+        }
+  return true;
+}
+
+}  // namespace
+
 TEST(LbmLes, CsZeroIsBitwiseIdenticalToLesOff) {
   for (int forced = 0; forced < 2; ++forced) {
     for (CollisionModel m : {CollisionModel::kTRT, CollisionModel::kBGK}) {
@@ -116,22 +150,27 @@ TEST(LbmLes, CsZeroIsBitwiseIdenticalToLesOff) {
       BoxBoundaries f;
       f.face[2].type = FaceType::kNoSlip;
       f.face[3].type = FaceType::kFreeSlip;
-      Sim a(16, 12, 4, f, p), b(16, 12, 4, f, p), c(16, 12, 4, f, p);
+      CollisionParams pc = p;
+      pc.smagorinsky_cs = 0.0;  // explicit "LES with Cs = 0"
+      Sim a(16, 12, 4, f, p), b(16, 12, 4, f, p), c(16, 12, 4, f, pc);
+      // b: every step's kernel also through the LES kernel instantiation with Cs = 0
+      LesKernelProbe probe;
+      probe.params = &b.params;
+      b.solver.add_hook(&probe);
       init_taylor_green(a, 0.05);
       init_taylor_green(b, 0.05);
       init_taylor_green(c, 0.05);
-      c.params.smagorinsky_cs = 0.0;  // explicit "LES with Cs = 0"
       for (int t = 0; t < 100; ++t) {
         a.step();
+        b.step();
         c.step();
-        // b: through the LES kernel instantiation itself with Cs = 0
-        copy_periodic_ghosts(b.lat, b.periodic);
-        apply_face_boundaries(b.lat, b.faces, b.global, b.params.force);
-        stream_collide_les_kernel(b.lat, b.params, nullptr);
       }
       const std::size_t bytes = a.lat.population_bytes();
       EXPECT_EQ(std::memcmp(a.lat.slot_address(0), c.lat.slot_address(0), bytes), 0);
-      EXPECT_EQ(std::memcmp(a.lat.slot_address(0), b.lat.slot_address(0), bytes), 0) << "LES kernel with Cs=0 differs";
+      EXPECT_EQ(probe.steps, 100);
+      EXPECT_EQ(probe.differing, 0) << "LES kernel with Cs=0 differs";
+      // the hook only switches the solver to the coupled step (full halo, twice)
+      EXPECT_TRUE(owned_posts_equal(a.lat, b.lat)) << "coupled step with a no-op hook differs";
     }
   }
 }
@@ -184,14 +223,17 @@ TEST(LbmMass, PeriodicBoxConservesMass) {
   Sim s(16, 16, 16, periodic_box(), p);
   randomise(s, 42, 0.02);
   const double m0 = s.mass();
-  StepDiagnostics d;
-  for (int t = 0; t < 10000; ++t) s.step(t % 1000 == 999 ? &d : nullptr);
+  FluidDiagnostics d;
+  for (int t = 0; t < 10000; ++t) {
+    s.step();
+    if (t % 1000 == 999) d = s.solver.diagnostics();
+  }
   const double m1 = s.mass();
-  std::printf("[ mass ] periodic 16^3 tau=%.2f, 1e4 steps: relative drift %.3e (kernel diag mass %.15e)\n", tau,
-              std::fabs(m1 - m0) / m0, d.mass);
+  std::printf("[ mass ] periodic 16^3 tau=%.2f, 1e4 steps: relative drift %.3e (solver diagnostics mass %.15e)\n",
+              tau, std::fabs(m1 - m0) / m0, d.mass);
   EXPECT_LT(std::fabs(m1 - m0) / m0, bound(1e-12, 2e-7));
   EXPECT_LT(std::fabs(d.mass - m0) / m0, bound(1e-12, 2e-7));
-  EXPECT_EQ(d.nonfinite_cell, -1);
+  EXPECT_EQ(d.nonfinite_node, -1);
   }
 }
 
@@ -338,15 +380,15 @@ TEST(LbmBulkViscosity, ShearDecayUnchangedAndMassMomentumConserved) {
   p.force[0] = 1e-6;
   Sim s(12, 12, 12, periodic_box(), p);
   randomise(s, 7, 0.02);
-  StepDiagnostics d0, d1;
-  s.step(&d0);
-  s.steps(998);
-  s.step(&d1);
+  s.step();
+  const FluidDiagnostics d0 = s.solver.diagnostics();
+  s.steps(999);
+  const FluidDiagnostics d1 = s.solver.diagnostics();
   EXPECT_NEAR(d1.mass, d0.mass, bound(1e-11, 2e-8) * d0.mass);
   // the force adds 1e-6 per node and step: momentum after 999 more steps
   const double cells = 12.0 * 12 * 12;
   EXPECT_NEAR(d1.momentum[0] - d0.momentum[0], 999 * 1e-6 * cells, bound(1e-9, 5e-5));
   EXPECT_NEAR(d1.momentum[1], d0.momentum[1], bound(1e-11, 3e-5));
   EXPECT_NEAR(d1.momentum[2], d0.momentum[2], bound(1e-11, 3e-5));
-  EXPECT_EQ(d1.nonfinite_cell, -1);
+  EXPECT_EQ(d1.nonfinite_node, -1);
 }

@@ -161,14 +161,21 @@ struct TwoGrid {
 }  // namespace
 
 TEST(LbmKernel, InPlaceStepsMatchTwoGridReference) {
-  // 7 full steps of the shipped step order (periodic copy, kernel) on a
-  // periodic box with body force and LES against a plain two-grid pull
-  // implementation: the AA pattern's even/odd phases and the periodic ghost
-  // handling (edges, corners) must give the same populations.
+  // 7 full steps of the shipped step (FluidSolver::step: halo exchange, box
+  // walls (none here), kernel) on a periodic box with body force and LES
+  // against a plain two-grid pull implementation: the AA pattern's even/odd
+  // phases and the periodic ghost handling (edges, corners) must give the
+  // same populations.
   const int off[3] = {0, 0, 0};
   const int n[3] = {9, 6, 5};
+  CollisionParams p;
+  p.tau = 0.58;
+  p.smagorinsky_cs = 0.15;
+  p.force[0] = 2e-5;
+  p.force[2] = -1e-5;
   for (Precision prec : {Precision::kDouble, Precision::kSingle}) {
-    Lattice L(n[0], n[1], n[2], off, 1.0, prec);
+    Sim sim(n[0], n[1], n[2], periodic_box(), p, prec);
+    Lattice &L = sim.lat;
     for (std::size_t c = 0; c < L.cell_count(); ++c) {
       if (L.in_ghost_layer(c)) continue;
       int x[3];
@@ -182,12 +189,6 @@ TEST(LbmKernel, InPlaceStepsMatchTwoGridReference) {
       for (int y = 0; y < n[1]; ++y)
         for (int x = 0; x < n[0]; ++x)
           for (int i = 0; i < kQ; ++i) ref.at(x, y, z, i) = L.post(i, L.cell(x, y, z));
-    CollisionParams p;
-    p.tau = 0.58;
-    p.smagorinsky_cs = 0.15;
-    p.force[0] = 2e-5;
-    p.force[2] = -1e-5;
-    const bool per[3] = {true, true, true};
     Lattice scratch(n[0], n[1], n[2], off);
     std::vector<double> out;
     double emax = 0;
@@ -205,9 +206,8 @@ TEST(LbmKernel, InPlaceStepsMatchTwoGridReference) {
         for (int y = 0; y < n[1]; ++y)
           for (int x = 0; x < n[0]; ++x)
             for (int i = 0; i < kQ; ++i) ref.at(x, y, z, i) = out[kQ * scratch.cell(x, y, z) + i];
-      // shipped: periodic copy + in-place kernel
-      copy_periodic_ghosts(L, per);
-      stream_collide(L, p, nullptr);
+      // shipped: the solver's step
+      sim.step();
       for (int z = 0; z < n[2]; ++z)
         for (int y = 0; y < n[1]; ++y)
           for (int x = 0; x < n[0]; ++x)

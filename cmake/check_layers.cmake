@@ -1,0 +1,40 @@
+# Fails when a source of liggghts_lbm/ includes a header of a higher layer:
+#   0 lattice core  lbm_*        may include lbm_*
+#   1 coupling      coupling_*   may include lbm_*, coupling_*
+#   2 adapters      fix_*, style_registry.*, project_styles.h, main.cpp: anything
+# A quoted include that is not a file of SRC is a LIGGGHTS header (layer 2).
+# Run as a build step (CMakeLists.txt, target lbm_layer_check):
+#   cmake -DSRC=<folder> -P check_layers.cmake
+get_filename_component(SRC "${SRC}" ABSOLUTE)
+if(NOT IS_DIRECTORY "${SRC}")
+  message(FATAL_ERROR "check_layers: SRC='${SRC}' is not a folder")
+endif()
+function(layer_of name out)
+  if(name MATCHES "^lbm_")
+    set(${out} 0 PARENT_SCOPE)
+  elseif(name MATCHES "^coupling_")
+    set(${out} 1 PARENT_SCOPE)
+  else()
+    set(${out} 2 PARENT_SCOPE)
+  endif()
+endfunction()
+file(GLOB sources RELATIVE "${SRC}" "${SRC}/*.h" "${SRC}/*.cpp")
+set(violations "")
+foreach(file ${sources})
+  layer_of("${file}" own)
+  file(STRINGS "${SRC}/${file}" includes REGEX "^[ \t]*#[ \t]*include[ \t]*\"")
+  foreach(line ${includes})
+    string(REGEX REPLACE "^[ \t]*#[ \t]*include[ \t]*\"([^\"]+)\".*" "\\1" header "${line}")
+    if(EXISTS "${SRC}/${header}")
+      layer_of("${header}" theirs)
+    else()
+      set(theirs 2)
+    endif()
+    if(theirs GREATER own)
+      string(APPEND violations "\n  ${file} (layer ${own}) includes \"${header}\" (layer ${theirs})")
+    endif()
+  endforeach()
+endforeach()
+if(violations)
+  message(FATAL_ERROR "include from a higher layer (lattice core < coupling < LIGGGHTS adapters):${violations}")
+endif()

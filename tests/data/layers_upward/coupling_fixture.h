@@ -1,0 +1,2 @@
+// fixture of the layer check
+#pragma once
