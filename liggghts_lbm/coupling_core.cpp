@@ -192,7 +192,8 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
       // LIGGGHTS wraps a body's xcm into the box (its spheres follow, at the
       // minimum image next to it): move the view to the current image, so that
       // a rebuild from the view measures its lever arms from the current xcm
-      if (!moved) {
+      // (a body the fluid does not see, n = 0, has nothing to move)
+      if (!moved && n > 0) {
         double shift[3] = {0.0, 0.0, 0.0};
         bool any = false;
         for (int d = 0; d < 3; ++d)

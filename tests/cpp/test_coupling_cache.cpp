@@ -192,3 +192,33 @@ TEST(CouplingCache, JitterBelowTheToleranceKeepsTheForceOnRestingGrains) {
   EXPECT_EQ(rb1, 0);
   EXPECT_EQ(rb0, 2 * 2999);
 }
+
+// A body index without spheres (a multisphere body LIGGGHTS deleted or lost:
+// the fix's body index space keeps its slot) beside cached grains: its empty
+// view is "unchanged" every step and must not be read (it was: a segfault in
+// the paper-flume benchmark with 998 of 1000 grains). Equal to tolerance 0.
+TEST(CouplingCache, BodyWithoutSpheresIsSkipped) {
+  auto run = [](double tolerance) {
+    cpltest::Sim s(24, 24, 24, 0.6);
+    s.set_force(2e-6, 0, 0);
+    s.cpl.options().cache_tolerance = tolerance;
+    const double zero[3] = {0, 0, 0};
+    s.init_uniform(1.0, zero);
+    std::vector<double> f;
+    for (int t = 0; t < 6; ++t) {
+      std::vector<Sphere> sp;
+      std::vector<Body> bodies;
+      grain(8.0, 11.0, 12.0, zero, 0, sp, bodies);
+      bodies.push_back(cpltest::body_at(16.0, 12.0, 12.0));  // body 1: no spheres
+      grain(16.0, 6.0, 6.0, zero, 2, sp, bodies);
+      s.cpl.set_particles(sp, bodies);
+      s.step();
+      f.insert(f.end(), s.cpl.force().begin(), s.cpl.force().end());
+    }
+    return f;
+  };
+  const std::vector<double> cached = run(0.1), uncached = run(0.0);
+  ASSERT_EQ(cached.size(), uncached.size());
+  for (std::size_t k = 0; k < cached.size(); ++k) EXPECT_EQ(cached[k], uncached[k]) << k;
+  EXPECT_EQ(cached[3], 0.0);  // body 1 feels nothing
+}

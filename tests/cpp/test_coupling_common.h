@@ -138,6 +138,12 @@ struct ZickHomsy {
 };
 inline const ZickHomsy kZickHomsy[4] = {{0.027, 2.008}, {0.064, 2.810}, {0.125, 4.292}, {0.216, 7.442}};
 
+// The runs start from the flow past an isolated sphere (Stokes drag, K = 1:
+// 2 to 7 times too fast for the arrays of the table), not from the answer, so
+// they must relax to the table's K (relaxation time ~ L^2 / (4 pi^2 nu), a few
+// hundred steps; the stopping rule asks < tol relative change per 100 steps).
+inline constexpr double kStokesStart = 1.0;
+
 // Drag coefficient K = F / (6 pi mu a U) of a fixed sphere of radius a in a
 // periodic cube of side L in body-force driven Stokes flow, run to steady
 // state. Zick & Homsy drive the array by a mean pressure gradient G; F is the

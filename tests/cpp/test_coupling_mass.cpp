@@ -53,8 +53,9 @@ TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {
   const cpltest::ZickHomsy &zh = cpltest::kZickHomsy[2];  // phi = 0.125
   const int L = static_cast<int>(std::lround(6.0 / std::cbrt(3.0 * zh.phi / (4.0 * M_PI))));
   const double a = L * std::cbrt(3.0 * zh.phi / (4.0 * M_PI));
-  const cpltest::DragResult plain = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, zh.K, false);
-  const cpltest::DragResult mc = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, zh.K, true);
+  const double k0 = cpltest::kStokesStart;
+  const cpltest::DragResult plain = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, false);
+  const cpltest::DragResult mc = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, true);
   std::printf("[ RESULT ] Zick-Homsy phi=%.3f: K Bouzidi %.4f, mass_conserving %.4f, ZH %.3f\n", zh.phi, plain.K, mc.K,
               zh.K);
   EXPECT_NEAR(mc.K / zh.K, 1.0, 0.03);

@@ -21,7 +21,7 @@ TEST(CouplingStokes, ZickHomsyDragWithin3Percent) {
   for (const cpltest::ZickHomsy &zh : cpltest::kZickHomsy) {
     const int L = static_cast<int>(std::lround(6.0 / std::cbrt(3.0 * zh.phi / (4.0 * M_PI))));
     const double a = L * std::cbrt(3.0 * zh.phi / (4.0 * M_PI));
-    const cpltest::DragResult r = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, zh.K);
+    const cpltest::DragResult r = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, cpltest::kStokesStart);
     const double err = r.K / zh.K - 1.0;
     std::printf("[ RESULT ] Zick-Homsy phi=%.3f L=%d a=%.3f K=%.4f (ZH %.3f) err=%+.2f%% steps=%.0f F_ME/F_bal-1=%.1e\n",
                 zh.phi, L, a, r.K, zh.K, 100 * err, r.steps, r.force_me / r.force_balance - 1.0);
@@ -218,7 +218,8 @@ TEST(CouplingStokes, DISABLED_ZickHomsyConvergence) {
     for (double a_target : {4.0, 6.0, 8.0, 10.0}) {
       const int L = static_cast<int>(std::lround(a_target / std::cbrt(3.0 * zh.phi / (4.0 * M_PI))));
       const double a = L * std::cbrt(3.0 * zh.phi / (4.0 * M_PI));
-      const cpltest::DragResult r = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 60000, 1e-5, nullptr, zh.K);
+      const cpltest::DragResult r =
+          cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 60000, 1e-5, nullptr, cpltest::kStokesStart);
       std::printf("[ RESULT ] convergence phi=%.3f L=%d a=%.3f K=%.4f (ZH %.3f) err=%+.2f%%\n", zh.phi, L, a, r.K,
                   zh.K, 100 * (r.K / zh.K - 1.0));
       if (a_target >= 6.0) {

@@ -33,8 +33,16 @@ void reference_collide(const Lattice &L, const CollisionParams &p, std::vector<d
         }
         double u[3];
         for (int d = 0; d < 3; ++d) u[d] = (j[d] + 0.5 * p.force[d]) / rho;
+        // written out here, not the production lbm::equilibrium: the
+        // second-order D3Q19 equilibrium (Qian, d'Humieres & Lallemand 1992)
+        // with the weights 1/3, 1/18, 1/36
         double feq[kQ];
-        for (int i = 0; i < kQ; ++i) feq[i] = equilibrium(i, rho, u);
+        const double uu = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+        for (int i = 0; i < kQ; ++i) {
+          const double w = i == 0 ? 1.0 / 3.0 : (i <= 6 ? 1.0 / 18.0 : 1.0 / 36.0);
+          const double cu = kCx[i] * u[0] + kCy[i] * u[1] + kCz[i] * u[2];
+          feq[i] = w * rho * (1.0 + 3.0 * cu + 4.5 * cu * cu - 1.5 * uu);
+        }
         double tau = p.tau;
         if (p.smagorinsky_cs > 0) {
           double P[3][3] = {};
@@ -46,7 +54,10 @@ void reference_collide(const Lattice &L, const CollisionParams &p, std::vector<d
           double Q = 0;
           for (int a = 0; a < 3; ++a)
             for (int b = 0; b < 3; ++b) Q += P[a][b] * P[a][b];
-          tau = les_total_tau(p.tau, p.smagorinsky_cs, Q, rho);
+          // Smagorinsky closed form (Hou et al. 1996), written out here too:
+          // tau = (tau0 + sqrt(tau0^2 + 18 Cs^2 sqrt(2 Q) / rho)) / 2
+          tau = 0.5 * (p.tau + std::sqrt(p.tau * p.tau + 18.0 * p.smagorinsky_cs * p.smagorinsky_cs *
+                                                           std::sqrt(2.0 * Q) / rho));
         }
         const double omp = 1.0 / tau;
         const double omm = p.model == CollisionModel::kBGK ? omp : 1.0 / (0.5 + p.magic / (tau - 0.5));
