@@ -16,3 +16,7 @@ for scale in quick paper; do
 done
 x flume --scale paper --slope 0.05 --sk 0
 x flume --scale paper --slope 0.05 --sk 0.55
+# the slopes of the paper's two Figure 4 runs, tau* = 0.113 and 0.147 by eq. 7 over the bed
+# (docs/experiments.md, "Paper-scale runs")
+x flume --scale paper --slope 0.056
+x flume --scale paper --slope 0.073

@@ -55,7 +55,14 @@ class Deck:
         d = asdict(self)
         d["folder"] = "."  # the deck folder itself (relocatable)
         d["input"] = str(self.input.name)
-        p.write_text(json.dumps(d, indent=2, default=str))
+        templates = d["meta"].get("templates")
+        if not (isinstance(templates, list) and templates):
+            p.write_text(json.dumps(d, indent=2, default=str))
+            return p
+        # one line per template: a paper deck lists ~530 of them
+        d["meta"]["templates"] = "@templates@"
+        rows = ",\n".join("      " + json.dumps(t, default=str) for t in templates)
+        p.write_text(json.dumps(d, indent=2, default=str).replace('"@templates@"', "[\n" + rows + "\n    ]"))
         return p
 
     @classmethod
