@@ -4,8 +4,8 @@
 The paper flume (240 x 21 x 300 nodes at dx = 0.5 mm, periodic in x, Navier side walls, no-slip
 floor, free-slip lid, tilted gravity S = 0.05, TRT + LES + bulk viscosity as the shipped decks run)
 with a packed bed of grains of the shipped library (multisphere_templates/) at rest on its floor.
-The bed is prepared once by a dry DEM run (about 5 minutes for 1000 grains) and cached
-as a LIGGGHTS restart file; every configuration then reads it, adds fix lbm/fluid and
+The bed is prepared once by a dry DEM run until it is at rest (about 5 minutes for 1000 grains on 2
+cores) and cached as a LIGGGHTS restart file; every configuration then reads it, adds fix lbm/fluid and
 fix lbm/couple and times a few hundred LBM steps (10 DEM sub-steps each) after a spin-up, against
 the fluid alone on the same lattice in the same run (no lbm/couple, the bed still in the DEM).
 
@@ -46,6 +46,8 @@ DT = 7.9e-6  # the shipped paper deck's DEM step
 EVERY = 10  # DEM steps per LBM step (u_max 0.5 m/s, ma 0.15 at dx 0.5 mm)
 PREP_DT = 1e-5  # the dry bed preparation's DEM step (contact time of the smallest grain / 29)
 BATCH = 60  # templates defined at a time (LIGGGHTS' template init grows like K^3, docs/templates.md)
+SETTLED_TOP = 0.14  # m: the highest sphere centre (grains jam between the side walls), below the 0.15 m lid
+SETTLED_KE = 1e-6  # J: the whole bed's kinetic energy at rest (grains slower than ~5 mm/s)
 
 
 def cpu_model() -> str:
@@ -71,11 +73,12 @@ def gravity() -> tuple[float, float, float]:
     return (9.81 * math.sin(th), 0.0, -9.81 * math.cos(th))
 
 
-def bed_deck(folder: Path, n_grains: int, seed: int = 1) -> str:
+def bed_deck(folder: Path, n_grains: int, ranks: int, seed: int = 1) -> str:
     """Dry preparation of the bed: the grains are inserted at rest in stacked slabs of a tall box
     (one slab per batch of templates, so that LIGGGHTS' template init stays small), fall and
-    settle under the flume's tilted gravity, then the box is cut to the flume's height and the
-    state written as a restart file."""
+    settle under the flume's tilted gravity until the highest sphere is below SETTLED_TOP and the
+    kinetic energy below SETTLED_KE, then the box is cut to the flume's height, the bed calms
+    again and the state is written as a restart file. The ranks split the box along x."""
     lib = filter_sizes(load_library(REPO / "multisphere_templates"))  # as lbmdem experiments: sieved sizes
     picks = choose(lib, n_grains, 2, seed)
     n_batches = math.ceil(len(picks) / BATCH)
@@ -98,21 +101,29 @@ unfix ins
 unfix pdd
 """ + "\n".join(f"unfix pt{k}" for k in range(1, len(part) + 1)))
     return f"""# Dry bed preparation for benchmarks/bench_coupled_flume.py: {n_grains} grains of the shipped library
-{_dem_header((0.0, L, 0.0, W, 0.0, top), "p f f", 1, Contact(), PREP_DT, 1.0e-3, gravity())}
+{_dem_header((0.0, L, 0.0, W, 0.0, top), "p f f", 1, Contact(), PREP_DT, 1.0e-3, gravity(),
+             processors=f"{ranks} 1 1")}
 {flume_walls(W, top)}
 fix integr all multisphere allow_group_and_set yes
 thermo_style custom step atoms ke cpu
 thermo 5000
 {chr(10).join(blocks)}
-run 60000
-# settled: cut the box to the flume's height (all grains lie below 0.07 m)
 variable zmax equal bound(all,zmax)
-print "bed top sphere z ${{zmax}}"
+variable kin equal ke
+# fall and settle: in blocks of 10 000 steps until the bed lies below the flume's lid and is at rest
+variable block loop 60
+label settle
+run 10000
+print "bed top sphere z ${{zmax}}, kinetic energy ${{kin}} J"
+if "${{zmax}} < {SETTLED_TOP:g} && ${{kin}} < {SETTLED_KE:g}" then "jump SELF settled"
+next block
+jump SELF settle
+label settled
 unfix lid
 change_box all z final 0 {H:g} units box
 {flume_walls(W, H).splitlines()[-1]}
-run 5000
-print "bed top sphere z ${{zmax}}"
+run 20000
+print "bed top sphere z ${{zmax}}, kinetic energy ${{kin}} J"
 write_restart bed.restart
 """
 
@@ -123,13 +134,14 @@ def mpi_env() -> dict[str, str]:
 
 
 def prepare_bed(exe: str, cache: Path, n_grains: int, ranks: int) -> Path:
-    key = hashlib.sha1(f"{n_grains} {BATCH} {SLOPE} {PREP_DT} v1".encode()).hexdigest()[:10]
+    recipe = f"{n_grains} {BATCH} {SLOPE} {PREP_DT} {SETTLED_TOP} {SETTLED_KE} v2"
+    key = hashlib.sha1(recipe.encode()).hexdigest()[:10]
     folder = cache / f"bed_{n_grains}_{key}"
     restart = folder / "bed.restart"
     if restart.is_file():
         return restart
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "in.bed").write_text(bed_deck(folder, n_grains))
+    (folder / "in.bed").write_text(bed_deck(folder, n_grains, ranks))
     print(f"preparing the bed ({n_grains} grains, dry DEM, {ranks} ranks) in {folder} ...", flush=True)
     t0 = time.time()
     cmd = ["mpirun", "-np", str(ranks), exe, "-in", "in.bed", "-log", "log.bed"]
