@@ -316,6 +316,18 @@ double FixLbmFluid::compute_vector(int n) {
     diag_ = solver_->diagnostics();  // collective: thermo calls compute_vector on all ranks
     diag_lbm_step_ = solver_->steps_done();
     diag_timestep_ = update->ntimestep;
+    // a NaN between two periodic checks stops the run here with its step
+    // and node, instead of going into the thermo output (diag_ is global:
+    // every rank takes this branch)
+    if (diag_.nonfinite_node >= 0) {
+      try {
+        solver_->check_state();
+      } catch (const lbm::SolverError &e) {
+        std::ostringstream s;
+        s << "Fix lbm/fluid: " << e.what() << " [DEM step " << update->ntimestep << ", seen by the thermo output]";
+        fail_all(s.str());
+      }
+    }
   }
   switch (n) {
     case 0: return diag_.mass;

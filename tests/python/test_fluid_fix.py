@@ -481,7 +481,9 @@ GUARDS = {
         "add 'bulk_viscosity 1.1111111e-06' (m^2/s, = dx^2 / (9 dt_lbm), bulk_tau 1)"),
     "nan_blowup": (dict(boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
                         fluid=f"{BASE} every 1 acceleration 1 0 1 check_every 500", run="500"),
-                   "NaN/Inf in the fluid at LBM step 500 at node (i, j, k) = (0, 0, 0) at (0.00025, 0.00025, 0.00025) m"),
+                   # thermo every 10 steps: the thermo output's diagnostics stop the run at the first NaN
+                   # they see, long before the periodic check at step 500
+                   "NaN/Inf in the fluid at LBM step 130 at node (i, j, k) = (0, 0, 0) at (0.00025, 0.00025, 0.00025) m"),
     "not_commensurate": (dict(fluid=f"{BASE} dt_lbm 0.03"),
                          "dt_lbm = 0.03 s is not a whole multiple of the DEM timestep 0.025 s (ratio 1.2)"),
     "every_vs_dt": (dict(fluid=f"{BASE} dt_lbm 0.05 every 3"),
@@ -525,16 +527,34 @@ def test_guard(tmp_path, liggghts_lbm, name):
 
 
 def test_guard_nan_names_cause(tmp_path, liggghts_lbm):
-    """The NaN message names the step, the cell (i j k and SI position) and a
-    likely cause; here tau is close to 0.5 and the node sits at the walls."""
+    """The NaN message of the periodic check names the step, the cell (i j k and
+    SI position) and a likely cause; here tau is close to 0.5 and the node sits
+    at the walls (thermo only at steps 0 and 500, so the check sees it first)."""
     deck = write_deck(tmp_path, "nan.in", boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
                       timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 1 0 1 check_every 500",
-                      run="500", thermo="100")
+                      run="500", thermo="1000")
     proc = run(liggghts_lbm, deck, check=False)
     err = [line for line in proc.stdout.splitlines() if line.startswith("ERROR")][0]
     assert "at LBM step 500" in err and "[DEM step 500]" in err
     assert "tau = 0.503 close to 0.5" in err
     assert "blow-up at a boundary (the node is next to the xlo, ylo, zlo wall(s)" in err
+
+
+def test_no_nan_reaches_the_thermo_output(tmp_path, liggghts_lbm):
+    """Between two periodic checks (here every 500 steps) a blow-up is caught by the thermo output's
+    diagnostics: the run stops at the first thermo step with a non-finite node, naming it, and no
+    thermo row holds a NaN."""
+    deck = write_deck(tmp_path, "nan.in", boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
+                      timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 1 0 1 check_every 500",
+                      run="500", thermo="10")
+    proc = run(liggghts_lbm, deck, check=False)
+    assert proc.returncode != 0
+    err = [line for line in proc.stdout.splitlines() if line.startswith("ERROR")][0]
+    m = re.search(r"NaN/Inf in the fluid at LBM step (\d+) at node", err)
+    assert m and int(m.group(1)) < 500 and "seen by the thermo output" in err, err
+    rows = thermo(proc.stdout)
+    assert len(rows) > 3 and np.all(np.isfinite(rows)), rows[-3:]
+    assert rows[-1][0] < int(m.group(1))  # the last printed row is from before the blow-up
 
 
 def test_setup_summary_to_log(tmp_path, liggghts_lbm):
