@@ -48,6 +48,15 @@ SRC="$TREE/src"
 [[ -f "$SRC/lammps.h" && -f "$SRC/fix_multisphere.h" ]] \
   || die "$TREE is not a LIGGGHTS 3.x tree (no src/lammps.h or src/fix_multisphere.h)"
 
+# Refuse to replace a file this script did not write (before touching anything).
+manifest="$SRC/.liggghts_lbm_files"
+mapfile -t ours < <(cd "$REPO/liggghts_lbm" && ls lbm_*.h lbm_*.cpp coupling_*.h coupling_*.cpp fix_lbm_*.h fix_lbm_*.cpp)
+for f in "${ours[@]}"; do
+  if [[ -e "$SRC/$f" ]] && ! grep -qxF "$f" "$manifest" 2>/dev/null && ! cmp -s "$REPO/liggghts_lbm/$f" "$SRC/$f"; then
+    die "$SRC/$f exists and was not written by this script; move it away first"
+  fi
+done
+
 # Two lines of LIGGGHTS 3.8.0 that GCC 11 and later reject in every C++11+
 # mode, rewritten to their standard equivalent, and the null screen written to
 # while reading a template file with comments under -screen none (a segfault):
@@ -74,17 +83,9 @@ for name, (old, new) in fixes.items():
         print(f"fixed: {path} (original kept as {backup.name})")
 PY
 
-# Copy the styles; refuse to replace a file this script did not write.
-manifest="$SRC/.liggghts_lbm_files"
+# Copy the styles. Files of an earlier copy that the project no longer has
+# would still be compiled: remove them.
 touch "$manifest"
-mapfile -t ours < <(cd "$REPO/liggghts_lbm" && ls lbm_*.h lbm_*.cpp coupling_*.h coupling_*.cpp fix_lbm_*.h fix_lbm_*.cpp)
-for f in "${ours[@]}"; do
-  if [[ -e "$SRC/$f" ]] && ! grep -qxF "$f" "$manifest" && ! cmp -s "$REPO/liggghts_lbm/$f" "$SRC/$f"; then
-    die "$SRC/$f exists and was not written by this script; move it away first"
-  fi
-done
-# Files of an earlier copy that the project no longer has would still be
-# compiled: remove them.
 while read -r f; do
   [[ -n "$f" && ! -e "$REPO/liggghts_lbm/$f" ]] && rm -f "$SRC/$f"
 done < "$manifest"
