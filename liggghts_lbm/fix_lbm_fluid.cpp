@@ -58,6 +58,12 @@ void FixLbmFluid::print(const std::string &text) {
   if (logfile) std::fputs(text.c_str(), logfile);
 }
 
+void FixLbmFluid::fail_solver(const lbm::SolverError &e, const char *where) {
+  std::ostringstream s;
+  s << "Fix lbm/fluid: " << e.what() << " [DEM step " << update->ntimestep << where << "]";
+  fail_all(s.str());
+}
+
 void FixLbmFluid::fail_all(const std::string &msg) {
   error->all(FLERR, msg.c_str());
   std::abort();  // not reached: error->all terminates
@@ -225,9 +231,7 @@ void FixLbmFluid::post_force(int /*vflag*/) {
   try {
     solver_->step();
   } catch (const lbm::SolverError &e) {
-    std::ostringstream s;
-    s << "Fix lbm/fluid: " << e.what() << " [DEM step " << update->ntimestep << "]";
-    fail_all(s.str());
+    fail_solver(e, "");
   }
   last_step_timestep_ = update->ntimestep;
   const long n = solver_->steps_done();
@@ -323,9 +327,7 @@ double FixLbmFluid::compute_vector(int n) {
       try {
         solver_->check_state();
       } catch (const lbm::SolverError &e) {
-        std::ostringstream s;
-        s << "Fix lbm/fluid: " << e.what() << " [DEM step " << update->ntimestep << ", seen by the thermo output]";
-        fail_all(s.str());
+        fail_solver(e, ", seen by the thermo output");
       }
     }
   }

@@ -68,6 +68,8 @@ class FixLbmFluid : public Fix {
   void write_vtk_output();
   void print(const std::string &text);
   [[noreturn]] void fail_all(const std::string &msg);
+  // a solver error as the run's error, with the DEM step (`where` is appended to it)
+  [[noreturn]] void fail_solver(const lbm::SolverError &e, const char *where);
 
   lbm::FluidConfig config_;
   lbm::DerivedParameters derived_;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <initializer_list>
 #include <limits>
 #include <sstream>
 
@@ -43,6 +44,25 @@ class Args {
   const std::vector<std::string> &a_;
   std::size_t i_ = 0;
 };
+
+// The index of the next token among `names` (keyword `kw`); anything else is
+// an error listing them ("a, b or c").
+int one_of(Args &a, const std::string &kw, std::initializer_list<const char *> names) {
+  std::string list;
+  std::size_t k = 0;
+  for (const char *n : names) {
+    if (k > 0) list += k + 1 == names.size() ? " or " : ", ";
+    list += n;
+    ++k;
+  }
+  const std::string &m = a.value(kw, list);
+  int i = 0;
+  for (const char *n : names) {
+    if (m == n) return i;
+    ++i;
+  }
+  fail("keyword '" + kw + "' expects " + list + ", got '" + m + "'");
+}
 
 double to_double(const std::string &kw, const std::string &tok, const std::string &what) {
   const char *s = tok.c_str();
@@ -199,13 +219,7 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
     } else if (kw == "every") {
       c.every = positive_int(a, kw);
     } else if (kw == "collision") {
-      const std::string &m = a.value(kw, "trt or bgk");
-      if (m == "trt")
-        c.model = CollisionModel::kTRT;
-      else if (m == "bgk")
-        c.model = CollisionModel::kBGK;
-      else
-        fail("keyword 'collision' expects trt or bgk, got '" + m + "'");
+      c.model = one_of(a, kw, {"trt", "bgk"}) == 0 ? CollisionModel::kTRT : CollisionModel::kBGK;
     } else if (kw == "magic") {
       c.magic = positive(a, kw, "");
     } else if (kw == "Cs") {
@@ -240,23 +254,10 @@ FluidConfig parse_fluid_config(const std::vector<std::string> &args) {
       c.mach_limit = positive(a, kw, "");
       if (c.mach_limit > 1.0) fail("keyword 'mach_limit' expects a number in (0, 1], got " + fmt(c.mach_limit));
     } else if (kw == "precision") {
-      const std::string &m = a.value(kw, "single or double");
-      if (m == "single")
-        c.precision = Precision::kSingle;
-      else if (m == "double")
-        c.precision = Precision::kDouble;
-      else
-        fail("keyword 'precision' expects single or double, got '" + m + "'");
+      c.precision = one_of(a, kw, {"single", "double"}) == 0 ? Precision::kSingle : Precision::kDouble;
     } else if (kw == "vtk_compression") {
-      const std::string &m = a.value(kw, "none, lz4 or zlib");
-      if (m == "none")
-        c.vtk_compression = VtkCompression::kNone;
-      else if (m == "lz4")
-        c.vtk_compression = VtkCompression::kLZ4;
-      else if (m == "zlib")
-        c.vtk_compression = VtkCompression::kZLib;
-      else
-        fail("keyword 'vtk_compression' expects none, lz4 or zlib, got '" + m + "'");
+      const VtkCompression kinds[] = {VtkCompression::kNone, VtkCompression::kLZ4, VtkCompression::kZLib};
+      c.vtk_compression = kinds[one_of(a, kw, {"none", "lz4", "zlib"})];
     } else {
       fail("unknown keyword '" + kw + "' (allowed: " + kAllowedKeywords + ")");
     }

@@ -130,9 +130,10 @@ def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Seque
     seeds = primes_above(seed0 % 1_000_000 + 10007, len(picks) + 1)
     root = _library_root(library)  # of the whole library: every batch of a deck names the same folder
     files = [_template_file(folder, library[idx], root) for idx, _ in picks]
+    lib_dir = os.path.relpath(root, folder.resolve()) if root is not None else ""  # as the deck names it
     lines = []
     if any(f.startswith("${") for f in files):  # an index variable is defined once: a later identical line is a no-op
-        lines.append(f"variable {LIBRARY_VARIABLE} index {os.path.relpath(root, folder.resolve())}")
+        lines.append(f"variable {LIBRARY_VARIABLE} index {lib_dir}")
     info = []
     masses = []
     for k, ((idx, count), spheres_file) in enumerate(zip(picks, files), start=1):
@@ -146,8 +147,7 @@ def _templates_block(folder: Path, library: Sequence[LibraryEntry], picks: Seque
                      f"density constant {rho_s:g} nspheres {t.n} ntry {ntry} spheres file {spheres_file} "
                      f"scale 1.0 type {k}{exact}")
         masses.append(count * float(t.volume) * rho_s)
-        file_in_deck = spheres_file.replace("${" + LIBRARY_VARIABLE + "}",
-                                            os.path.relpath(root, folder.resolve()) if root else "")
+        file_in_deck = spheres_file.replace("${" + LIBRARY_VARIABLE + "}", lib_dir)
         info.append({"type": type_offset + k, "batch_type": k, "name": e.name, "count": count, "volume": t.volume,
                      "mass": float(t.volume) * rho_s, "d_o": t.d_o, "S_f": e.S_f, "n_spheres": t.n,
                      "file": file_in_deck})
