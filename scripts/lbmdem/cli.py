@@ -14,6 +14,7 @@ from typing import Sequence
 COMMAND_MODULES: tuple[str, ...] = (
     "lbmdem.templates.cli",
     "lbmdem.experiments.cli",
+    "lbmdem.accuracy.cli",
 )
 
 

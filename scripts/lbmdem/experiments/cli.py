@@ -26,6 +26,7 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_LIBRARY = REPO / "multisphere_templates"
+MEAN_D_O = 3.9e-3  # mean volume-equivalent diameter of the paper's gravel (Zhang et al. 2023, section 2.1)
 
 
 def _library(args: argparse.Namespace, n_needed: int) -> list[Any]:
@@ -161,9 +162,10 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
         for dx, sk in combos:
             for e in grains:
                 folder = out / study / f"dx{dx * 1e3:g}mm_sk{sk:g}" / e.name
-                fl = FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"],
-                               bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
-                               precision=_precision(args))
+                fl = _planned(args, "settling",
+                              FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"], bulk_tau=_bulk_tau(args, p),
+                                        mass_conserving=bool(p.get("mass_conserving", False)),
+                                        precision=_precision(args)), float(e.template.d_o))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
     print(f"wrote {len(decks)} settling decks under {out}")
@@ -179,6 +181,39 @@ def _bulk_tau(args: argparse.Namespace, p: dict) -> float:
 def _precision(args: argparse.Namespace) -> str:
     """--precision if given (absent in the pipeline's namespace), else fix lbm/fluid's default, double."""
     return str(getattr(args, "precision", None) or "double")
+
+
+def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> Any:
+    """With --target-error: the fluid knobs of the cheapest setting of the cost/accuracy map that meets it at
+    this deck's resolution (lbmdem plan; docs/accuracy_map.md). Explicit --precision, --bulk-tau and
+    --interpolation win over the map; dx and Sk stay the experiment's."""
+    target = getattr(args, "target_error", None)
+    if target is None:
+        return fl
+    from dataclasses import replace
+
+    from lbmdem.accuracy import planner, sweep
+
+    records = sweep.load(Path(args.accuracy_map))
+    scene = planner.PLAN_SCENES[kind]
+    levels = sorted({r["settings"]["d_dx"] for r in planner.candidates(records, scene)})
+    if not levels:
+        raise SystemExit(f"{args.accuracy_map}: no measured {scene} runs; run `lbmdem accuracy map`")
+    d_dx = min(levels, key=lambda v: abs(v - grain_d / fl.dx))
+    plan = planner.choose(records, scene, target, d_dx=d_dx)
+    s = plan.settings
+    changes: dict[str, Any] = {"mach": s.mach, "smagorinsky": s.cs, "collision": s.collision,
+                               "geometry_tolerance": s.geometry_tolerance}
+    if getattr(args, "precision", None) is None:
+        changes["precision"] = s.precision
+    if getattr(args, "bulk_tau", None) is None:
+        changes["bulk_tau"] = s.bulk_tau
+    if getattr(args, "interpolation", None) is None:
+        changes["interpolation"] = s.interpolation
+    verdict = "meets" if plan.meets_target else "does NOT meet (the most accurate measured)"
+    print(f"accuracy map ({scene} scene at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}): {plan.record['label']} "
+          f"{verdict} the target {100 * target:g} %, expected error {100 * plan.expected_error():.2f} %")
+    return replace(fl, **changes)
 
 
 def cmd_settling(args: argparse.Namespace) -> int:
@@ -247,6 +282,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
                        bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
                        precision=_precision(args))
+        fl = _planned(args, "flume", fl, p["sphere_diameter"] if args.spheres else MEAN_D_O)
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
@@ -443,6 +479,15 @@ def _common(p: argparse.ArgumentParser, scale: bool = True) -> None:
     p.add_argument("--damping", type=float, help="contact damping (kg/s), default the paper's 0.03 (sensitivity runs)")
 
 
+def _target_error(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--target-error", type=float,
+                   help="take the fluid knobs (Mach, LES, bulk viscosity, precision, link rule, geometry tolerance) "
+                        "from the cheapest setting of the cost/accuracy map that meets this relative error at the "
+                        "deck's resolution (lbmdem plan, docs/accuracy_map.md); default: the scale's settings")
+    p.add_argument("--accuracy-map", default=str(REPO / "docs" / "results" / "accuracy_map.json"),
+                   help="the map that --target-error reads")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     top = subparsers.add_parser("experiments", help="the paper's experiments: decks, runs, analysis, plots",
                                 description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -474,6 +519,7 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--precision", choices=("double", "single"),
                    help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
                         "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
+    _target_error(p)
     p.set_defaults(func=cmd_settling)
 
     p = sub.add_parser("calibrate-sk", help="Sk from a target settling velocity (Brent + bootstrap over grains)")
@@ -504,6 +550,7 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--precision", choices=("double", "single"),
                    help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
                         "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
+    _target_error(p)
     p.set_defaults(func=cmd_flume)
 
     p = sub.add_parser("orientation", help="orientation PDFs, flights, ascending/descending of a flume run (3.3)")

@@ -418,6 +418,8 @@ class FluidSpec:
     # population storage of fix lbm/fluid: "double" (the fix's default) or "single" (float storage and
     # arithmetic, 1.7-2.2x faster; settling and drag equal to 1e-5, docs/lbm_core.md "Precision")
     precision: str = "double"
+    # fix lbm/fluid collision: "trt" (the fix's default, Lambda 3/16) or "bgk"
+    collision: str = "trt"
     # lbm/couple geometry_tolerance (dx): bodies keep their solid nodes and links until they move this far
     # (docs/coupling.md, "Geometry cache"); None = the fix's default (0.1), 0 = rebuild every body every step
     geometry_tolerance: float | None = None
@@ -435,7 +437,7 @@ class FluidSpec:
         return 2.0 / 9.0 * (self.bulk_tau - 0.5) * self.dx**2 / self.dt_lbm(dem_dt)
 
     def fluid_fix(self, boundaries: str, gravity: str = "", dem_dt: float | None = None) -> str:
-        parts = [f"fix lbm all lbm/fluid dx {self.dx:g} nu {self.nu:g} rho {self.rho:g}",
+        parts = [f"fix lbm all lbm/fluid dx {self.dx:.10g} nu {self.nu:g} rho {self.rho:g}",
                  f"u_max {self.u_max:g} ma {self.mach:g}", boundaries]
         if self.smagorinsky > 0:
             parts.append(f"Cs {self.smagorinsky:g}")
@@ -447,6 +449,8 @@ class FluidSpec:
             parts.append(gravity)
         if self.precision != "double":
             parts.append(f"precision {self.precision}")
+        if self.collision != "trt":
+            parts.append(f"collision {self.collision}")
         if self.vtk_every:
             parts.append(f"vtk {self.vtk_every} post/fluid")
         if self.profile_every:
@@ -479,7 +483,7 @@ def _dem_header(box: Sequence[float], boundary: str, n_types: int, contact: Cont
     g = math.sqrt(sum(v * v for v in gravity))
     gv = " ".join(f"{v / g:.10g}" for v in gravity)
     box_lines = (f"read_restart {restart}" if restart is not None else
-                 f"region domain block {x0:g} {x1:g} {y0:g} {y1:g} {z0:g} {z1:g} units box\n"
+                 f"region domain block {x0:.10g} {x1:.10g} {y0:.10g} {y1:.10g} {z0:.10g} {z1:.10g} units box\n"
                  f"create_box {n_types} domain")
     grid = f"processors {processors}\n" if processors else ""
     return f"""shell mkdir post

@@ -73,12 +73,7 @@ class LibraryEntry:
         return self.template.name
 
 
-def load_library(folder: str | Path, limit: int | None = None) -> list[LibraryEntry]:
-    """Templates of a library folder (metadata CSV used when present)."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FileNotFoundError(f"template library {folder} does not exist")
-    files = {p.stem: p for p in sorted(folder.rglob("*")) if p.suffix in TEMPLATE_SUFFIXES and p.is_file()}
+def _library_metadata(folder: Path) -> dict[str, dict[str, str]]:
     meta: dict[str, dict[str, str]] = {}
     for csv_path in sorted(folder.rglob("*.csv")):
         with open(csv_path, newline="") as fh:
@@ -86,6 +81,27 @@ def load_library(folder: str | Path, limit: int | None = None) -> list[LibraryEn
                 key = _find(row, "name", "grain", "template", "id", "file", "template_file")
                 if key is not None:
                     meta[Path(key).stem] = row
+    return meta
+
+
+def library_diameters(folder: str | Path) -> dict[str, float]:
+    """d_o of every template of a library from its metadata CSV alone (no template is read)."""
+    out = {}
+    for stem, row in _library_metadata(Path(folder)).items():
+        d = _find(row, "d_eq_union", "d_o", "do", "d_o_m", "deq", "d_eq")
+        if d is not None:
+            out[stem] = float(d)
+    return out
+
+
+def load_library(folder: str | Path, limit: int | None = None, names: Sequence[str] | None = None) -> list[LibraryEntry]:
+    """Templates of a library folder (metadata CSV used when present); only those called ``names`` if given."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"template library {folder} does not exist")
+    files = {p.stem: p for p in sorted(folder.rglob("*")) if p.suffix in TEMPLATE_SUFFIXES and p.is_file()
+             and (names is None or p.stem in names)}
+    meta = _library_metadata(folder)
     out: list[LibraryEntry] = []
     for stem, path in files.items():
         try:

@@ -1,0 +1,94 @@
+"""The paper's claim, checked: a coarse grid (dx0 = 0.5 mm) with Sk calibrated on some grains gives the settling
+velocity of other grains as a grid ``refine`` times finer does, at a fraction of the cost (Zhang et al. 2023,
+section 2.3: Sk = 0.7 at dx0 against dx0/5 and the experiments).
+
+Grains: the ``n_cal + n_test`` scanned templates (``IN-*``) of the library closest to their median d_o (sorted
+by name, then alternately calibration / test). Each grain settles once on the fine grid with Sk = 0 (its reference) and on
+dx0 at every Sk of the ladder. Sk is calibrated on the calibration grains (mean of u(dx0, Sk)/u_ref = 1, PCHIP +
+Brent, lbmdem.analysis.calibration), then the test grains run on dx0 at that Sk: their error against their own
+fine-grid reference and the measured cost ratio are the check (target: within 3 % at >= 16x less cost).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from lbmdem.accuracy import sweep
+from lbmdem.accuracy.scenes import GrainSettling
+from lbmdem.accuracy.settings import Settings
+
+DX0 = 0.5e-3  # the paper's coarse lattice spacing [m]
+
+
+def pick_grains(library: Path, n: int) -> list[str]:
+    from lbmdem.experiments.library import library_diameters
+
+    diam = sorted(library_diameters(library).items())
+    real = [(k, v) for k, v in diam if k.startswith("IN-")]  # the scanned grains, when there are enough
+    diam = real if len(real) >= n else diam
+    if len(diam) < n:
+        raise ValueError(f"{library}: {len(diam)} templates with a d_o in the metadata, {n} needed")
+    d = np.array([v for _, v in diam])
+    order = np.argsort(np.abs(d - np.median(d)), kind="stable")
+    return sorted(diam[int(i)][0] for i in order[:n])
+
+
+def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int = 3, n_test: int = 3,
+              refine: float = 2.0, sk_ladder: Sequence[float] = (0.0, 0.35, 0.7, 1.0), ranks_fine: int = 1,
+              dx0: float = DX0, base: Settings | None = None, timeout: float = 7200.0,
+              progress: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run (or reuse from ``store``) every run of the check and write the verdict into ``store``."""
+    from lbmdem.analysis.calibration import calibrate_sk_table
+
+    base = base or Settings(mach=0.1, cs=0.1, bulk_tau=1.0)
+    names = pick_grains(library, n_cal + n_test)
+    cal, test = names[0::2][:n_cal], names[1::2][:n_test]
+    old = json.loads(store.read_text()) if store.exists() else {}
+    runs: list[dict[str, Any]] = list(old.get("runs", []))
+
+    def get(grain: str, dx: float, sk: float, ranks: int) -> dict[str, Any]:
+        scene = GrainSettling(library, grain, name=f"claim_{grain}")
+        scene.entry()
+        s = base.with_(d_dx=scene.diameter / dx, shrink=sk)
+        for r in runs:
+            if r["grain"] == grain and r["settings"] == s.as_dict():
+                return r
+        rec = sweep.run_one(scene, s, workdir, exe, ranks, timeout)
+        rec["grain"], rec["dx"] = grain, dx
+        runs.append(rec)
+        store.parent.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps({"runs": runs}, indent=1) + "\n")
+        u = rec["observables"].get("u_terminal")
+        progress(f"{grain} dx {dx * 1e3:g} mm Sk {sk:g}: u = {u if u is None else f'{u:.4f}'} m/s, "
+                 f"{rec['cost']['core_s']:.0f} core-s" + ("" if rec["stable"] else f" STOPPED {rec['stop_reason']}"))
+        return rec
+
+    fine = {g: get(g, dx0 / refine, 0.0, ranks_fine) for g in names}
+    coarse = {(g, sk): get(g, dx0, sk, 1) for g in names for sk in sk_ladder}
+
+    def u(r: dict[str, Any]) -> float:
+        return float(r["observables"]["u_terminal"]) if r["stable"] else float("nan")
+
+    ratio = np.array([[u(coarse[(g, sk)]) / u(fine[g]) for g in cal] for sk in sk_ladder])
+    calib = calibrate_sk_table(list(sk_ladder), ratio, 1.0)
+    sk_cal = round(calib.sk, 3)
+    tested = {g: get(g, dx0, sk_cal, 1) for g in test}
+    errors = {g: u(tested[g]) / u(fine[g]) - 1.0 for g in test}
+    cost_fine = float(np.mean([fine[g]["cost"]["core_s"] for g in test]))
+    cost_coarse = float(np.mean([tested[g]["cost"]["core_s"] for g in test]))
+    sk0 = {g: u(coarse[(g, 0.0)]) / u(fine[g]) - 1.0 for g in names} if 0.0 in sk_ladder else {}
+    verdict = {
+        "dx0": dx0, "refine": refine, "calibration_grains": cal, "test_grains": test,
+        "sk_ladder": list(sk_ladder), "ratio_to_reference": ratio.tolist(), "sk_calibrated": sk_cal,
+        "sk_stderr": calib.stderr, "test_errors": errors, "max_abs_test_error": max(abs(e) for e in errors.values()),
+        "sk0_errors": sk0, "core_s_fine": cost_fine, "core_s_coarse": cost_coarse,
+        "cost_ratio": cost_fine / cost_coarse,
+        "meets_claim": bool(max(abs(e) for e in errors.values()) <= 0.03 and cost_fine / cost_coarse >= 16.0),
+        "cpu": sweep.cpu_model(), "isa": sweep.isa(),
+    }
+    store.write_text(json.dumps({"verdict": verdict, "runs": runs}, indent=1) + "\n")
+    return verdict

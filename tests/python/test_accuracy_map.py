@@ -1,0 +1,225 @@
+"""The cost/accuracy map, the stability stress tests, the paper-claim check and the planner (lbmdem.accuracy),
+driven through the shipped CLI and the built liggghts_lbm on the --quick (tiny-lattice) sets.
+
+Independent references: the Schiller-Naumann terminal velocity with Di Felice's wall factor for the settling
+sphere; a hand-made store with known costs and errors for the planner's choice; an analytic u(Sk) for the Sk
+calibration of the claim check.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lbmdem.accuracy import claim, pareto, planner, sweep
+from lbmdem.accuracy.scenes import all_scenes, di_felice_wall_factor, schiller_naumann_cd, viscosity_for_reynolds
+from lbmdem.accuracy.settings import Settings
+from lbmdem.cli import main as lbmdem_main
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def quick_map(liggghts_lbm: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
+    tmp = tmp_path_factory.mktemp("accuracy")
+    store = tmp / "map.json"
+    rc = lbmdem_main(["accuracy", "map", "--quick", "--scenes", "sphere_re10", "bed", "--store", str(store),
+                      "--figures", str(tmp / "fig"), "--workdir", str(tmp / "runs"), "--jobs", "2",
+                      "--exe", str(liggghts_lbm)])
+    assert rc == 0
+    return tmp, sweep.load(store)
+
+
+def _by_label(records: list[dict], scene: str) -> dict[str, dict]:
+    return {r["label"]: r for r in records if r["scene"] == scene}
+
+
+def test_viscosity_for_reynolds_gives_the_schiller_naumann_balance() -> None:
+    d, s = 4e-3, 2.5
+    for re in (2.0, 10.0, 30.0):
+        nu = viscosity_for_reynolds(re, d, s)
+        u = re * nu / d
+        weight = (s - 1.0) * 1000.0 * math.pi / 6 * d**3 * 9.81
+        drag = schiller_naumann_cd(re) * 0.5 * 1000.0 * u * u * math.pi * d * d / 4
+        assert drag == pytest.approx(weight, rel=1e-12)
+
+
+def test_quick_map_records_every_run_with_settings_error_and_cost(quick_map) -> None:
+    tmp, records = quick_map
+    scenes = all_scenes(REPO / "multisphere_templates")
+    for name in ("sphere_re10", "bed"):
+        plan = sweep.quick_plan(scenes[name])
+        rs = [r for r in records if r["scene"] == name]
+        assert len(rs) == len(plan)
+        assert {json.dumps(r["settings"], sort_keys=True) for r in rs} == \
+            {json.dumps(s.as_dict(), sort_keys=True) for s in plan}
+        for r in rs:
+            assert set(r["settings"]) == set(Settings().as_dict())
+            assert r["cost"]["core_s"] > 0 and r["cost"]["core_s_per_sim_s"] > 0 and r["cost"]["nodes"] > 0
+            assert r["stable"] is True, r["stop_reason"]
+            assert r["nan_in_output"] is False
+            assert r["error"] is not None and r["error"] >= 0
+        ref = [r for r in rs if r["is_reference"]]
+        assert len(ref) == 1 and ref[0]["error"] == 0.0
+        assert (tmp / "fig" / f"accuracy_map_quick_{name}.png").stat().st_size > 10_000
+
+
+def test_quick_map_errors_behave_like_the_physics(quick_map) -> None:
+    _, records = quick_map
+    for name in ("sphere_re10", "bed"):
+        r = _by_label(records, name)
+        # coarser is worse against the d/dx 6 reference
+        assert r["d_dx=3"]["error"] > r["d_dx=4"]["error"]
+    s = _by_label(records, "sphere_re10")
+    # half-way bounce-back (first order in the wall position) is worse than Bouzidi at the same grid
+    assert s["d_dx=4 interpolation=simple"]["error"] > s["d_dx=4"]["error"]
+    # single precision changes the terminal velocity far less than the grid error (docs/lbm_core.md)
+    u4 = s["d_dx=4"]["observables"]["u_terminal"]
+    assert abs(s["d_dx=4 precision=single"]["observables"]["u_terminal"] / u4 - 1) < 1e-3
+    # the reference sphere against the correlation: Schiller-Naumann x Di Felice (W/d = 6, a tube's factor
+    # applied to a square duct, whose larger section lets the sphere settle faster; docs/accuracy_map.md)
+    ref = s["d_dx=6"]
+    u_sn = 10.0 * viscosity_for_reynolds(10.0, 4e-3, 2.5) / 4e-3
+    assert ref["observables"]["u_terminal"] == pytest.approx(u_sn * di_felice_wall_factor(4e-3, 24e-3, 10.0),
+                                                             rel=0.25)
+    assert ref["observables"]["u_terminal"] < u_sn  # the walls slow it
+    # settled: the third and the last part of the record agree
+    assert ref["observables"]["u_before"] == pytest.approx(ref["observables"]["u_terminal"], rel=0.1)
+
+
+def test_pareto_front_is_the_set_of_non_dominated_runs(quick_map) -> None:
+    _, records = quick_map
+    for name in ("sphere_re10", "bed"):
+        rs = pareto.measured(records, name)
+        fr = pareto.front(rs)
+        ids = {id(r) for r in fr}
+        for r in rs:
+            dominated = any(o["cost"]["core_s_per_sim_s"] <= r["cost"]["core_s_per_sim_s"] and o["error"] < r["error"]
+                            for o in rs if o is not r)
+            assert (id(r) in ids) == (not dominated), r["label"]
+
+
+def _rec(scene: str, d_dx: float, mach: float, err: float, cost: float, ns: float = 50.0, ref: bool = False) -> dict:
+    return {"scene": scene, "settings": Settings(d_dx=d_dx, mach=mach).as_dict(), "stable": True, "error": err,
+            "is_reference": ref, "label": f"d_dx={d_dx:g} mach={mach:g}",
+            "cost": {"core_s_per_sim_s": cost, "ns_per_node_step": ns}}
+
+
+def test_planner_takes_the_cheapest_run_that_meets_the_target() -> None:
+    records = [_rec("grain", 4, 0.1, 0.08, 10.0), _rec("grain", 6, 0.1, 0.03, 40.0), _rec("grain", 8, 0.2, 0.015, 60.0),
+               _rec("grain", 8, 0.1, 0.012, 120.0), _rec("grain", 16, 0.1, 0.0, 2000.0, ref=True),
+               {**_rec("grain", 6, 0.3, 0.001, 5.0), "stable": False, "error": None}]
+    p = planner.choose(records, "grain", 0.02)
+    assert p.meets_target and p.settings.d_dx == 8 and p.settings.mach == 0.2
+    assert planner.choose(records, "grain", 0.05).settings.d_dx == 6
+    # nothing but the reference meets 1e-3: the most accurate measured run, flagged
+    p = planner.choose(records, "grain", 1e-3)
+    assert not p.meets_target and p.settings.d_dx == 8 and p.settings.mach == 0.1
+    # the user's run: 1 cm^3 box at d/dx 8 of 4 mm grains (dx 0.5 mm: 20^3 nodes), 1 s at u_max 0.5 m/s
+    # mach 0.2: dt = 0.2 cs dx / u_max = 1.1547e-4 s -> 8661 steps; 50 ns per node-step -> 9.622e-4 core-hours
+    p = planner.choose(records, "grain", 0.02, diameter=4e-3, u_max=0.5, box=(0.01, 0.01, 0.01), sim_time=1.0)
+    assert p.user_core_hours == pytest.approx(50e-9 * 8000 * 8661 / 3600, rel=1e-9)
+    # a budget below that: the most accurate run within it, flagged. d/dx 6, mach 0.1: 15^3 nodes, dt 7.698e-5 s
+    # -> 12991 steps -> 6.09e-4 core-hours (d/dx 4: 1.2e-4; the others above 9e-4)
+    p = planner.choose(records, "grain", 0.02, budget_core_hours=7e-4, diameter=4e-3, u_max=0.5,
+                       box=(0.01, 0.01, 0.01), sim_time=1.0)
+    assert not p.meets_target and p.settings.d_dx == 6
+    with pytest.raises(LookupError):
+        planner.choose(records, "bed", 0.02)
+
+
+def test_plan_prints_fix_lines_that_liggghts_accepts(quick_map, liggghts_lbm: Path, tmp_path: Path) -> None:
+    tmp, _ = quick_map
+    p = subprocess.run([sys.executable, "-m", "lbmdem", "plan", "--scene", "flume", "--target-error", "0.5",
+                        "--map", str(tmp / "map.json")], capture_output=True, text=True,
+                       env={"PYTHONPATH": str(REPO / "scripts"), "PATH": "/usr/bin:/bin"})
+    assert p.returncode == 0, p.stderr
+    lines = [l for l in p.stdout.split("\n") if not l.startswith("#")]
+    text = "\n".join(lines)
+    assert "fix lbm all lbm/fluid" in text and "fix couple all lbm/couple fluid lbm" in text
+    fluid = text.replace("boundary ...  # your scene's walls and drive",
+                         "boundary x periodic boundary y periodic boundary z noslip")
+    deck = f"""units si
+atom_style sphere
+atom_modify map array sort 0 0
+boundary p p f
+newton off
+communicate single vel yes cutoff 0.008
+region box block 0 0.012 0 0.012 0 0.016 units box
+create_box 1 box
+neighbor 0.001 bin
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.3
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
+pair_style gran model hertz tangential history
+pair_coeff * *
+create_atoms 1 single 0.006 0.006 0.008 units box
+set atom 1 diameter 0.004 density 2500
+{fluid}
+fix nve all nve/sphere
+run 20
+"""
+    (tmp_path / "in.plan").write_text(deck)
+    r = subprocess.run([str(liggghts_lbm), "-in", "in.plan", "-log", "none"], cwd=tmp_path, capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stdout[-2000:]
+    assert "ERROR" not in r.stdout
+
+
+def test_quick_stability_stops_at_the_guard_and_never_prints_nan(liggghts_lbm: Path, tmp_path: Path) -> None:
+    store = tmp_path / "stability.json"
+    rc = lbmdem_main(["accuracy", "stability", "--quick", "--store", str(store), "--workdir", str(tmp_path / "runs"),
+                      "--exe", str(liggghts_lbm)])
+    assert rc == 0
+    cases = {c["case"]: c for c in json.loads(store.read_text())["cases"]}
+    flow = cases["strong_flow"]
+    assert flow["last_stable"] == 0.3 and flow["first_stopped"] == 1.5
+    # 1.5 m/s at u_max 0.5 m/s, ma 0.15: Mach 0.45 at the start, above the default limit 0.3
+    assert "Mach" in flow["guard_message"] and "0.45" in flow["guard_message"]
+    assert cases["wall_contact"]["last_stable"] == 0.0
+    for c in cases.values():
+        for rung in c["rungs"]:
+            assert rung["nan_in_output"] is False
+
+
+def test_claim_calibrates_sk_on_some_grains_and_tests_it_on_the_others(monkeypatch, tmp_path: Path) -> None:
+    """With an analytic u(dx, Sk) = u_ref (1 - 0.2 (dx/dx0) (0.6 - Sk)), Sk calibrates to 0.6 and the test
+    grains hit their reference exactly; costs follow (1/dx)^4."""
+    refs: dict[str, float] = {}
+
+    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0, keep=False):
+        g = scene.grain
+        u_ref = refs.setdefault(g, 0.25 + 0.01 * len(refs))
+        dx = scene.diameter / s.d_dx
+        fine = dx < claim.DX0 * 0.99
+        u = u_ref if fine else u_ref * (1 - 0.2 * (0.6 - s.shrink))
+        return {"stable": True, "observables": {"u_terminal": u}, "settings": s.as_dict(),
+                "cost": {"core_s": 16.0 if fine else 1.0}, "stop_reason": None}
+
+    monkeypatch.setattr(sweep, "run_one", fake_run)
+    v = claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, tmp_path / "claim.json",
+                        n_cal=2, n_test=2, sk_ladder=(0.0, 0.35, 0.7, 1.0), progress=lambda line: None)
+    assert v["sk_calibrated"] == pytest.approx(0.6, abs=2e-3)
+    assert v["max_abs_test_error"] < 1e-3
+    assert v["cost_ratio"] == pytest.approx(16.0) and v["meets_claim"]
+    assert set(v["calibration_grains"]).isdisjoint(v["test_grains"])
+    assert json.loads((tmp_path / "claim.json").read_text())["verdict"]["sk_calibrated"] == v["sk_calibrated"]
+
+
+def test_experiment_decks_take_their_knobs_from_the_map(quick_map, tmp_path: Path) -> None:
+    tmp, records = quick_map
+    # the glass-sphere flume (d/dx 8): the bed scene's cheapest run within 50 % at the nearest measured level
+    # of the quick map, d/dx 4 (3 is farther, 6 holds only the reference)
+    p = planner.choose(records, "bed", 0.5, d_dx=4.0)
+    rc = lbmdem_main(["experiments", "flume", "--spheres", "--scale", "quick", "--slope", "0.08", "--out", str(tmp_path),
+                      "--target-error", "0.5", "--accuracy-map", str(tmp / "map.json")])
+    assert rc == 0
+    text = next(tmp_path.rglob("in.flume")).read_text()
+    assert f"ma {p.settings.mach:g}" in text
+    assert ("precision single" in text) == (p.settings.precision == "single")
