@@ -320,10 +320,10 @@ double FixLbmFluid::compute_vector(int n) {
     diag_ = solver_->diagnostics();  // collective: thermo calls compute_vector on all ranks
     diag_lbm_step_ = solver_->steps_done();
     diag_timestep_ = update->ntimestep;
-    // a NaN between two periodic checks stops the run here with its step
-    // and node, instead of going into the thermo output (diag_ is global:
-    // every rank takes this branch)
-    if (diag_.nonfinite_node >= 0) {
+    // a NaN or a Mach number above the limit between two periodic checks
+    // stops the run here with its step and node, instead of going into the
+    // thermo output (diag_ is global: every rank takes this branch)
+    if (diag_.nonfinite_node >= 0 || diag_.max_mach > solver_->params().mach_limit) {
       try {
         solver_->check_state();
       } catch (const lbm::SolverError &e) {

@@ -480,10 +480,11 @@ GUARDS = {
         dict(fluid=f"{BASE} every 1 acceleration 5e-2 0 0 boundary y noslip check_every 10"),
         "add 'bulk_viscosity 1.1111111e-06' (m^2/s, = dx^2 / (9 dt_lbm), bulk_tau 1)"),
     "nan_blowup": (dict(boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
-                        fluid=f"{BASE} every 1 acceleration 1 0 1 check_every 500", run="500"),
-                   # thermo every 10 steps: the thermo output's diagnostics stop the run at the first NaN
-                   # they see, long before the periodic check at step 500
-                   "NaN/Inf in the fluid at LBM step 130 at node (i, j, k) = (0, 0, 0) at (0.00025, 0.00025, 0.00025) m"),
+                        fluid=f"dx {DX} nu 1e-8 every 1 acceleration 0.05 0 0.05 check_every 500", run="500",
+                        thermo="100"),
+                   # thermo every 100 steps: the thermo output's diagnostics stop the run at the first NaN
+                   # they see, long before the periodic check at step 500 (Mach 0.08 at step 0)
+                   "NaN/Inf in the fluid at LBM step 100 at node (i, j, k) = (0, 0, 0) at (0.00025, 0.00025, 0.00025) m"),
     "not_commensurate": (dict(fluid=f"{BASE} dt_lbm 0.03"),
                          "dt_lbm = 0.03 s is not a whole multiple of the DEM timestep 0.025 s (ratio 1.2)"),
     "every_vs_dt": (dict(fluid=f"{BASE} dt_lbm 0.05 every 3"),
@@ -531,7 +532,7 @@ def test_guard_nan_names_cause(tmp_path, liggghts_lbm):
     SI position) and a likely cause; here tau is close to 0.5 and the node sits
     at the walls (thermo only at steps 0 and 500, so the check sees it first)."""
     deck = write_deck(tmp_path, "nan.in", boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
-                      timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 1 0 1 check_every 500",
+                      timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 0.05 0 0.05 check_every 500",
                       run="500", thermo="1000")
     proc = run(liggghts_lbm, deck, check=False)
     err = [line for line in proc.stdout.splitlines() if line.startswith("ERROR")][0]
@@ -543,18 +544,40 @@ def test_guard_nan_names_cause(tmp_path, liggghts_lbm):
 def test_no_nan_reaches_the_thermo_output(tmp_path, liggghts_lbm):
     """Between two periodic checks (here every 500 steps) a blow-up is caught by the thermo output's
     diagnostics: the run stops at the first thermo step with a non-finite node, naming it, and no
-    thermo row holds a NaN."""
+    thermo row holds a NaN. (tau = 0.503 and a small force: the flow goes from Mach 0.08 at step 0 to
+    NaN before the thermo output at step 100; a thermo step in between would see Mach > 0.3 first and
+    stop there, test_mach_seen_by_the_thermo_output_stops_the_run.)"""
     deck = write_deck(tmp_path, "nan.in", boundary="f f f", box=f"0 {8*DX} 0 {8*DX} 0 {8*DX}",
-                      timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 1 0 1 check_every 500",
-                      run="500", thermo="10")
+                      timestep="0.025", fluid=f"dx {DX} nu 1e-8 every 1 acceleration 0.05 0 0.05 check_every 500",
+                      run="500", thermo="100")
     proc = run(liggghts_lbm, deck, check=False)
     assert proc.returncode != 0
     err = [line for line in proc.stdout.splitlines() if line.startswith("ERROR")][0]
     m = re.search(r"NaN/Inf in the fluid at LBM step (\d+) at node", err)
     assert m and int(m.group(1)) < 500 and "seen by the thermo output" in err, err
     rows = thermo(proc.stdout)
-    assert len(rows) > 3 and np.all(np.isfinite(rows)), rows[-3:]
+    assert len(rows) >= 1 and np.all(np.isfinite(rows)), rows[-3:]
     assert rows[-1][0] < int(m.group(1))  # the last printed row is from before the blow-up
+
+
+def test_mach_seen_by_the_thermo_output_stops_the_run(tmp_path, liggghts_lbm):
+    """A Mach number above mach_limit that the thermo output's diagnostics meet between two periodic
+    checks stops the run there, naming it, instead of being printed: the same flow with the limit at 1
+    prints rows above 0.3 (the reference), with the limit 0.3 no printed row exceeds it."""
+    # channel of 20 nodes, tau 0.8, lattice force 6e-4: the centre speeds up by ~6e-4 per step and passes
+    # Mach 0.3 (lattice speed 0.17) after ~300 steps, long before the steady Mach 0.5
+    fluid = f"dx {DX} nu {NU} every 1 acceleration 4.8e-4 0 0 check_every 1000"
+    common = dict(boundary="p f p", box=CHANNEL_BOX, timestep="0.025", run="600", thermo="10")
+    free = thermo(run(liggghts_lbm, write_deck(tmp_path, "free.in", fluid=f"{fluid} mach_limit 1", **common)).stdout)
+    over = free[free[:, 6] > 0.3]
+    assert over.size, "the reference flow never passes Mach 0.3: raise its acceleration"
+    proc = run(liggghts_lbm, write_deck(tmp_path, "limit.in", fluid=fluid, **common), check=False)
+    assert proc.returncode != 0
+    err = [line for line in proc.stdout.splitlines() if line.startswith("ERROR")][0]
+    assert "exceeds the limit 0.3" in err and "seen by the thermo output" in err, err
+    rows = thermo(proc.stdout)
+    assert rows.size and np.all(rows[:, 6] <= 0.3)
+    assert rows[-1][0] < over[0][0] + 10  # stopped at the first thermo step above the limit
 
 
 def test_setup_summary_to_log(tmp_path, liggghts_lbm):

@@ -12,6 +12,8 @@ fine-grid reference and the measured cost ratio are the check (target: within 3 
 from __future__ import annotations
 
 import json
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -39,7 +41,7 @@ def pick_grains(library: Path, n: int) -> list[str]:
 
 def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int = 3, n_test: int = 3,
               refine: float = 2.0, sk_ladder: Sequence[float] = (0.0, 0.35, 0.7, 1.0), ranks_fine: int = 1,
-              dx0: float = DX0, base: Settings | None = None, timeout: float = 7200.0,
+              dx0: float = DX0, base: Settings | None = None, timeout: float = 7200.0, jobs: int = 1,
               progress: Callable[[str], None] = print) -> dict[str, Any]:
     """Run (or reuse from ``store``) every run of the check and write the verdict into ``store``."""
     from lbmdem.analysis.calibration import calibrate_sk_table
@@ -49,6 +51,7 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
     cal, test = names[0::2][:n_cal], names[1::2][:n_test]
     old = json.loads(store.read_text()) if store.exists() else {}
     runs: list[dict[str, Any]] = list(old.get("runs", []))
+    lock = threading.Lock()
 
     def get(grain: str, dx: float, sk: float, ranks: int) -> dict[str, Any]:
         scene = GrainSettling(library, grain, name=f"claim_{grain}")
@@ -59,16 +62,20 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
                 return r
         rec = sweep.run_one(scene, s, workdir, exe, ranks, timeout)
         rec["grain"], rec["dx"] = grain, dx
-        runs.append(rec)
-        store.parent.mkdir(parents=True, exist_ok=True)
-        store.write_text(json.dumps({"runs": runs}, indent=1) + "\n")
+        with lock:
+            runs.append(rec)
+            store.parent.mkdir(parents=True, exist_ok=True)
+            store.write_text(json.dumps({"runs": runs}, indent=1) + "\n")
         u = rec["observables"].get("u_terminal")
         progress(f"{grain} dx {dx * 1e3:g} mm Sk {sk:g}: u = {u if u is None else f'{u:.4f}'} m/s, "
                  f"{rec['cost']['core_s']:.0f} core-s" + ("" if rec["stable"] else f" STOPPED {rec['stop_reason']}"))
         return rec
 
+    # the coarse ladder, ``jobs`` serial runs at a time, then the fine references one at a time
+    with ThreadPoolExecutor(max_workers=max(jobs, 1)) as pool:
+        coarse = dict(zip([(g, sk) for g in names for sk in sk_ladder],
+                          pool.map(lambda k: get(k[0], dx0, k[1], 1), [(g, sk) for g in names for sk in sk_ladder])))
     fine = {g: get(g, dx0 / refine, 0.0, ranks_fine) for g in names}
-    coarse = {(g, sk): get(g, dx0, sk, 1) for g in names for sk in sk_ladder}
 
     def u(r: dict[str, Any]) -> float:
         return float(r["observables"]["u_terminal"]) if r["stable"] else float("nan")
