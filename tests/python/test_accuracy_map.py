@@ -133,6 +133,19 @@ def test_planner_takes_the_cheapest_run_that_meets_the_target() -> None:
         planner.choose(records, "bed", 0.02)
 
 
+def test_planner_over_several_scenes_takes_the_worst_error_and_cost() -> None:
+    """A setting must meet the target in every scene: d/dx 6 meets 2 % in scene a but not in b (2.5 %),
+    so d/dx 8 is chosen, at the larger of its two costs; a setting missing in one scene is not a candidate."""
+    records = [_rec("a", 6, 0.1, 0.010, 10.0), _rec("b", 6, 0.1, 0.025, 12.0),
+               _rec("a", 8, 0.1, 0.005, 30.0, ns=40.0), _rec("b", 8, 0.1, 0.015, 35.0, ns=45.0),
+               _rec("a", 4, 0.1, 0.001, 1.0)]
+    p = planner.choose(records, ("a", "b"), 0.02)
+    assert p.meets_target and p.settings.d_dx == 8
+    assert p.record["error"] == 0.015 and p.record["errors"] == {"a": 0.005, "b": 0.015}
+    assert p.record["cost"] == {"core_s_per_sim_s": 35.0, "ns_per_node_step": 45.0}
+    assert {r["settings"]["d_dx"] for r in planner.candidates(records, ("a", "b"))} == {6, 8}
+
+
 def test_plan_prints_fix_lines_that_liggghts_accepts(quick_map, liggghts_lbm: Path, tmp_path: Path) -> None:
     tmp, _ = quick_map
     p = subprocess.run([sys.executable, "-m", "lbmdem", "plan", "--scene", "flume", "--target-error", "0.5",

@@ -2,7 +2,8 @@
 velocity of other grains as a grid ``refine`` times finer does, at a fraction of the cost (Zhang et al. 2023,
 section 2.3: Sk = 0.7 at dx0 against dx0/5 and the experiments).
 
-Grains: the ``n_cal + n_test`` scanned templates (``IN-*``) of the library closest to their median d_o (sorted
+Each run is the ``grain_long`` scene of the map (140 mm box, 0.5 s, velocity averaged from 0.15 s: two
+periods of the grains' wobble). Grains: the ``n_cal + n_test`` scanned templates (``IN-*``) of the library closest to their median d_o (sorted
 by name, then alternately calibration / test). Each grain settles once on the fine grid with Sk = 0 (its reference) and on
 dx0 at every Sk of the ladder. Sk is calibrated on the calibration grains (mean of u(dx0, Sk)/u_ref = 1, PCHIP +
 Brent, lbmdem.analysis.calibration), then the test grains run on dx0 at that Sk: their error against their own
@@ -42,8 +43,10 @@ def pick_grains(library: Path, n: int) -> list[str]:
 def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int = 3, n_test: int = 3,
               refine: float = 2.0, sk_ladder: Sequence[float] = (0.0, 0.35, 0.7, 1.0), ranks_fine: int = 1,
               dx0: float = DX0, base: Settings | None = None, timeout: float = 7200.0, jobs: int = 1,
+              long: bool = True,
               progress: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run (or reuse from ``store``) every run of the check and write the verdict into ``store``."""
+    """Run (or reuse from ``store``) every run of the check and write the verdict into ``store``. long: the
+    grain_long scene's 0.5 s runs averaged over the grain's wobble (False: the 0.25 s grain scene)."""
     from lbmdem.analysis.calibration import calibrate_sk_table
 
     base = base or Settings(mach=0.1, cs=0.1, bulk_tau=1.0)
@@ -54,7 +57,7 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
     lock = threading.Lock()
 
     def get(grain: str, dx: float, sk: float, ranks: int) -> dict[str, Any]:
-        scene = GrainSettling(library, grain, name=f"claim_{grain}")
+        scene = GrainSettling(library, grain, name=f"claim_{grain}", long=long)
         scene.entry()
         s = base.with_(d_dx=scene.diameter / dx, shrink=sk)
         for r in runs:

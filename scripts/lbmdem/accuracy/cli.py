@@ -62,7 +62,9 @@ def cmd_map(args: argparse.Namespace) -> int:
         tqdm.write(line)
 
     bar.update(min(before, total))
-    cmd = "lbmdem accuracy map " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "lbmdem accuracy map"
+    cmd = ("python3 -m lbmdem accuracy map" + (" --quick" if args.quick else "")
+           + (f" --scenes {' '.join(args.scenes)}" if args.scenes else "")
+           + f" --jobs {args.jobs} --reference-ranks {args.reference_ranks}")
     records = sweep.run_map(scenes, plans, refs, store, _exe(args), Path(args.workdir), jobs=args.jobs,
                             reference_ranks=args.reference_ranks, timeout=args.timeout, force=args.force,
                             progress=progress, meta={"command": cmd, "quick": args.quick,
@@ -127,7 +129,7 @@ def cmd_claim(args: argparse.Namespace) -> int:
     from lbmdem.accuracy import claim
 
     if args.quick:
-        kw = dict(n_cal=2, n_test=1, refine=1.5, sk_ladder=(0.0, 0.7, 1.0), dx0=1.0e-3)
+        kw = dict(n_cal=2, n_test=1, refine=1.5, sk_ladder=(0.0, 0.7, 1.0), dx0=1.0e-3, long=False)
     else:
         kw = dict(n_cal=args.n_cal, n_test=args.n_test, refine=args.refine, sk_ladder=tuple(args.sk), dx0=args.dx0)
     v = claim.run_claim(Path(args.library), _exe(args), Path(args.workdir), Path(args.store),
@@ -147,22 +149,23 @@ def cmd_plan(args: argparse.Namespace) -> int:
     records = sweep.load(Path(args.map))
     if not records:
         raise SystemExit(f"{args.map}: no map records; run `lbmdem accuracy map` first")
-    scene_name = planner.PLAN_SCENES[args.scene]
-    scene = all_scenes(Path(args.library))[scene_name]
-    if scene_name == "grain":
-        scene.entry()  # its diameter
-    diameter = args.diameter or scene.diameter
-    u_max = args.u_max or scene.u_max
+    names = planner.PLAN_SCENES[args.scene]
+    scenes = all_scenes(Path(args.library))
+    diameter = args.diameter or scenes[names[0]].diameter
+    u_max = args.u_max or planner.DEFAULT_U_MAX[args.scene]
     box = args.box
     if box is not None and args.sim_time is None:
         raise SystemExit("--box needs --sim-time (the simulated time of your run)")
-    p = planner.choose(records, scene_name, args.target_error, args.budget_core_hours, args.d_dx, diameter, u_max,
+    p = planner.choose(records, names, args.target_error, args.budget_core_hours, args.d_dx, diameter, u_max,
                        box, args.sim_time)
     r = p.record
     verdict = "meets" if p.meets_target else "CANNOT meet"
-    print(f"# map {args.map} ({r['cpu']}, {r['isa']}), scene {scene_name}: {scene.description}")
+    print(f"# map {args.map} ({r['cpu']}, {r['isa']}), scene(s) {', '.join(names)}:")
+    for n in names:
+        print(f"#   {n}: {scenes[n].description}")
+    per = r.get("errors", {names[0]: r["error"]})
     print(f"# {verdict} the target error {100 * args.target_error:g} %: expected error {100 * r['error']:.2f} % "
-          f"against the scene's reference ({r.get('reference', '')}); settings: {r['label']}")
+          f"against the reference ({', '.join(f'{n} {100 * e:.2f} %' for n, e in per.items())}); settings: {r['label']}")
     print(f"# measured cost {r['cost']['core_s_per_sim_s']:.4g} core-s per simulated second of the map scene "
           f"({r['cost']['ns_per_node_step']:.0f} core-ns per node and LBM step)")
     if p.user_core_hours is not None:
@@ -171,7 +174,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
               + (f" (budget {args.budget_core_hours:g})" if args.budget_core_hours else ""))
     if not p.meets_target:
         print("# no measured setting meets the target within the budget; this is the most accurate one")
-    for line in planner.keyword_lines(p.settings, diameter, u_max):
+    taus = sorted({round(float(r2["tau"]), 4) for r2 in records if r2["scene"] in names and r2["settings"] == r["settings"]})
+    dx = diameter / p.settings.d_dx
+    tau_user = p.settings.tau(args.nu, dx, p.settings.dt_lbm(dx, u_max))
+    print(f"# the map measured these settings at tau {', '.join(f'{t:g}' for t in taus)}; with nu {args.nu:g} m^2/s, "
+          f"d {diameter:g} m and u_max {u_max:g} m/s they give tau {tau_user:.4f}"
+          + (" (outside the measured range: the error may differ)" if taus and not
+             (min(taus) - 0.01 <= tau_user <= max(taus) + 0.01) else ""))
+    for line in planner.keyword_lines(p.settings, diameter, u_max, nu=args.nu):
         print(line)
     return 0 if p.meets_target else 3
 
@@ -240,8 +250,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.add_argument("--budget-core-hours", type=float, help="largest cost of your run (needs --box, --sim-time)")
     plan.add_argument("--box", type=float, nargs=3, metavar=("LX", "LY", "LZ"), help="your box [m]")
     plan.add_argument("--sim-time", type=float, help="simulated time of your run [s]")
-    plan.add_argument("--diameter", type=float, help="your grain diameter [m] (default: the map scene's)")
-    plan.add_argument("--u-max", type=float, help="largest fluid speed of your run [m/s] (default: the scene's)")
+    plan.add_argument("--diameter", type=float, help="your grain diameter [m] (default: the map scenes' 4 mm)")
+    plan.add_argument("--u-max", type=float, help="largest fluid speed of your run [m/s] (default: the experiments' "
+                                                  "0.45 for settling, 0.5 for the flume)")
+    plan.add_argument("--nu", type=float, default=1e-6, help="kinematic viscosity of your fluid [m^2/s]")
     plan.add_argument("--d-dx", type=float, help="only settings at this resolution (grain diameter / dx)")
     plan.add_argument("--map", default=str(DEFAULT_STORE))
     plan.add_argument("--library", default=str(DEFAULT_LIBRARY))

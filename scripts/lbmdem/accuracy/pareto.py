@@ -35,13 +35,20 @@ def plot_scene(records: Sequence[Record], scene: str, title: str, out: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = measured(records, scene)
+    import textwrap
+
+    every = measured(records, scene)
+    refs = [r for r in every if r.get("is_reference")]
+    ok = [r for r in every if not r.get("is_reference")]
     bad = [r for r in records if r["scene"] == scene and not r["stable"]]
     if not ok:
         return None
     fr = front(ok)
-    fig, ax = plt.subplots(figsize=(7.0, 4.8))
-    floor = 1e-5  # the reference has error 0: drawn at the floor
+    fig, ax = plt.subplots(figsize=(7.0, 5.0))
+    floor = min((r["error"] for r in ok if r["error"] > 0), default=1e-4) / 3.0
+    for r in refs:  # error 0 by construction: a star at the bottom edge
+        ax.scatter(r["cost"]["core_s_per_sim_s"], floor, marker="*", s=90, color="C0", zorder=3,
+                   label=f"reference ({r['label']}, error 0 by definition)")
     families = {"d_dx": "o", "mach": "s", "precision": "^", "other": "x"}
     for r in ok:
         lab = r["label"]
@@ -69,7 +76,7 @@ def plot_scene(records: Sequence[Record], scene: str, title: str, out: Path) -> 
     ax.set_yscale("log")
     ax.set_xlabel("cost [core-seconds per simulated second]")
     ax.set_ylabel("relative error against the reference run")
-    ax.set_title(title, fontsize=9)
+    ax.set_title("\n".join(textwrap.wrap(title, 95)), fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     out.parent.mkdir(parents=True, exist_ok=True)

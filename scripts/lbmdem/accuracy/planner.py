@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import Any, Sequence
@@ -10,8 +11,13 @@ from lbmdem.accuracy.settings import Settings
 
 Record = dict[str, Any]
 
-# the map scene that stands for each kind of run the planner is asked about
-PLAN_SCENES = {"settling": "grain", "flume": "bed"}
+# the map scenes that stand for each kind of run the planner is asked about: a setting must meet the target
+# in all of them. Settling: the three spheres (Re 2-30); the grain scene's velocity oscillates with the
+# grain's wobble (period ~0.18 s, +-8 %), longer than its run resolves (docs/accuracy_map.md, "Limits").
+PLAN_SCENES: dict[str, tuple[str, ...]] = {"settling": ("sphere_re2", "sphere_re10", "sphere_re30"),
+                                           "flume": ("bed",)}
+# u_max [m/s] of the printed lines unless the user gives one: the experiments' (scales.py)
+DEFAULT_U_MAX = {"settling": 0.45, "flume": 0.5}
 
 
 @dataclass
@@ -25,13 +31,34 @@ class Plan:
         return float(self.record["error"])
 
 
-def candidates(records: Sequence[Record], scene: str, d_dx: float | None = None) -> list[Record]:
+def candidates(records: Sequence[Record], scene: str | Sequence[str], d_dx: float | None = None) -> list[Record]:
     """Stable measured records of a scene (at one resolution if given); the reference run is left out, its
-    error against itself says nothing."""
+    error against itself says nothing. For several scenes: one combined record per setting measured in all of
+    them, with the largest error and the largest cost of its runs (``errors``: per scene)."""
+    if not isinstance(scene, str):
+        return _combined(records, tuple(scene), d_dx)
     out = [r for r in records if r["scene"] == scene and r["stable"] and r.get("error") is not None
            and not r.get("is_reference", False)]
     if d_dx is not None:
         out = [r for r in out if abs(r["settings"]["d_dx"] - d_dx) < 1e-9]
+    return out
+
+
+def _combined(records: Sequence[Record], scenes: tuple[str, ...], d_dx: float | None) -> list[Record]:
+    per: dict[str, dict[str, Record]] = {}
+    for name in scenes:
+        for r in candidates(records, name, d_dx):
+            per.setdefault(json.dumps(r["settings"], sort_keys=True), {})[name] = r
+    out = []
+    for runs in per.values():
+        if len(runs) != len(scenes):
+            continue
+        rs = [runs[n] for n in scenes]
+        worst = max(rs, key=lambda r: r["error"])
+        out.append({**worst, "scene": "+".join(scenes), "error": worst["error"],
+                    "errors": {n: runs[n]["error"] for n in scenes},
+                    "cost": {"core_s_per_sim_s": max(r["cost"]["core_s_per_sim_s"] for r in rs),
+                             "ns_per_node_step": max(r["cost"]["ns_per_node_step"] for r in rs)}})
     return out
 
 
@@ -44,7 +71,7 @@ def user_cost_core_hours(r: Record, diameter: float, u_max: float, box: Sequence
     return r["cost"]["ns_per_node_step"] * 1e-9 * nodes * steps / 3600.0
 
 
-def choose(records: Sequence[Record], scene: str, target: float, budget_core_hours: float | None = None,
+def choose(records: Sequence[Record], scene: str | Sequence[str], target: float, budget_core_hours: float | None = None,
            d_dx: float | None = None, diameter: float | None = None, u_max: float | None = None,
            box: Sequence[float] | None = None, sim_time: float | None = None) -> Plan:
     """Cheapest record with error <= target (cost: the user's run if its box and time are given, else the map
@@ -53,7 +80,8 @@ def choose(records: Sequence[Record], scene: str, target: float, budget_core_hou
     cands = candidates(records, scene, d_dx)
     if not cands:
         where = f" at d/dx {d_dx:g}" if d_dx is not None else ""
-        raise LookupError(f"the map has no measured run of scene {scene}{where}; run `lbmdem accuracy map`")
+        name = scene if isinstance(scene, str) else " + ".join(scene)
+        raise LookupError(f"the map has no measured run of scene {name}{where}; run `lbmdem accuracy map`")
     sized = box is not None and sim_time is not None and diameter is not None and u_max is not None
 
     def cost(r: Record) -> float:

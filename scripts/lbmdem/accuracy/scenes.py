@@ -220,14 +220,22 @@ class GrainSettling(Scene):
     time = 0.25
     u_max = 0.45
 
-    def __init__(self, library: Path, grain: str | None = None, name: str = "grain") -> None:
+    window_from_s: float | None = None  # None: the last 30 % of the record
+
+    def __init__(self, library: Path, grain: str | None = None, name: str = "grain", long: bool = False) -> None:
+        """long: a 140 mm tall box and 0.5 s, the velocity averaged from 0.15 s on (two periods of the grain's
+        wobble, ~0.18 s, which the 0.25 s run cannot average)."""
         self.name = name
         self.library = library
         if grain is not None:
             self.grain = grain
+        if long:
+            self.box_mm = (20.0, 20.0, 140.0)
+            self.release_height, self.time, self.window_from_s = 0.13, 0.5, 0.15
+            self.resolutions = (4.0, 6.0, 8.0, 12.0)
         self._entry: object | None = None
         self.baseline = Settings(d_dx=8.0, mach=0.1, cs=0.1, bulk_tau=1.0)
-        self.reference = self.baseline.with_(d_dx=16.0)
+        self.reference = self.baseline.with_(d_dx=self.resolutions[-1])
         self.description = (f"grain {self.grain} of the shipped library settling in water from rest, box "
                             f"{self.box_mm[0]:g} x {self.box_mm[1]:g} x {self.box_mm[2]:g} mm, periodic sides, "
                             f"no-slip floor and lid, {self.time:g} s (the settling experiment's deck)")
@@ -274,6 +282,13 @@ class GrainSettling(Scene):
             t, z = t[:low[0]], z[:low[0]]
         if t.size < 20:
             raise ValueError(f"{deck.folder}: only {t.size} body frames above the floor")
+        if self.window_from_s is not None:
+            keep = t >= self.window_from_s
+            if keep.sum() < 20:
+                raise ValueError(f"{deck.folder}: the grain landed before the averaging window")
+            t, z = t[keep], z[keep]
+            return {"u_terminal": slope_speed(t, z, 0.0, 1.0), "u_before": slope_speed(t, z, 0.0, 0.5),
+                    "z_end": float(z[-1]), "t_end": float(t[-1]), "landed": float(landed)}
         return {"u_terminal": slope_speed(t, z, 0.7, 1.0), "u_before": slope_speed(t, z, 0.5, 0.7),
                 "z_end": float(z[-1]), "t_end": float(t[-1]), "landed": float(landed)}
 
@@ -392,7 +407,8 @@ run {steps * s.substeps}
 def all_scenes(library: Path) -> dict[str, Scene]:
     # heights: long enough for the velocity to level off (third and fourth fifth of the record within 1 %)
     scenes: list[Scene] = [SphereSettling(2.0, 8.0, "sphere_re2"), SphereSettling(10.0, 12.0, "sphere_re10"),
-                           SphereSettling(30.0, 18.0, "sphere_re30"), GrainSettling(library), RestingBed()]
+                           SphereSettling(30.0, 18.0, "sphere_re30"), GrainSettling(library), RestingBed(),
+                           GrainSettling(library, name="grain_long", long=True)]
     return {s.name: s for s in scenes}
 
 

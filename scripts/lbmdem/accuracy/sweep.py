@@ -53,6 +53,9 @@ def full_plan(scene: Scene) -> list[Settings]:
     resolutions; every other knob one at a time around the baseline."""
     b = scene.baseline
     runs: list[Settings] = [b.with_(d_dx=r) for r in scene.resolutions]
+    if scene.name == "grain_long":  # the resolution ladder and Sk only (16x the grain scene's cost at d/dx 12)
+        return _unique(runs + [b.with_(shrink=sk) for sk in (0.35, 0.7)] + [b.with_(d_dx=6.0, shrink=0.7)]
+                       + [scene.reference])
     for r in (6.0, 8.0, 12.0):
         runs += [b.with_(d_dx=r, mach=m) for m in (0.05, 0.1, 0.15, 0.2, 0.3) if m != b.mach]
     runs += [b.with_(d_dx=r, precision="single") for r in scene.resolutions[:-1]]

@@ -198,7 +198,7 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     scene = planner.PLAN_SCENES[kind]
     levels = sorted({r["settings"]["d_dx"] for r in planner.candidates(records, scene)})
     if not levels:
-        raise SystemExit(f"{args.accuracy_map}: no measured {scene} runs; run `lbmdem accuracy map`")
+        raise SystemExit(f"{args.accuracy_map}: no measured {' + '.join(scene)} runs; run `lbmdem accuracy map`")
     d_dx = min(levels, key=lambda v: abs(v - grain_d / fl.dx))
     plan = planner.choose(records, scene, target, d_dx=d_dx)
     s = plan.settings
@@ -211,7 +211,7 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     if getattr(args, "interpolation", None) is None:
         changes["interpolation"] = s.interpolation
     verdict = "meets" if plan.meets_target else "does NOT meet (the most accurate measured)"
-    print(f"accuracy map ({scene} scene at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}): {plan.record['label']} "
+    print(f"accuracy map ({' + '.join(scene)} at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}): {plan.record['label']} "
           f"{verdict} the target {100 * target:g} %, expected error {100 * plan.expected_error():.2f} %")
     return replace(fl, **changes)
 
