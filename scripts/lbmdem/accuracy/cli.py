@@ -5,6 +5,7 @@
   lbmdem accuracy table [--store FILE]
   lbmdem accuracy stability [--quick] [--store FILE]
   lbmdem accuracy claim [--quick] [--refine 2] [--n-cal 3 --n-test 3]
+  lbmdem accuracy walls [--d-dx 6]
   lbmdem plan --scene settling|flume --target-error E [--budget-core-hours H] [--box LX LY LZ --sim-time T]
 """
 
@@ -142,6 +143,13 @@ def cmd_claim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_walls(args: argparse.Namespace) -> int:
+    from lbmdem.accuracy import walls
+
+    walls.run_walls(_exe(args), Path(args.workdir), Path(args.store), d_dx=args.d_dx, jobs=args.jobs)
+    return 0
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from lbmdem.accuracy import planner, sweep
     from lbmdem.accuracy.scenes import all_scenes
@@ -240,6 +248,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--jobs", type=int, default=1, help="coarse runs at a time")
     c.add_argument("--store", default=str(REPO / "docs" / "results" / "sk_claim.json"))
     c.set_defaults(func=cmd_claim)
+
+    w = sub.add_parser("walls", help="the sphere scenes in wider and taller boxes (the box's confinement)")
+    _common(w)
+    w.add_argument("--d-dx", type=float, default=6.0)
+    w.add_argument("--jobs", type=int, default=2)
+    w.add_argument("--store", default=str(REPO / "docs" / "results" / "sphere_walls.json"))
+    w.set_defaults(func=cmd_walls)
 
     plan = subparsers.add_parser("plan", help="cheapest settings of the accuracy map that meet a target error",
                                  description="Reads the cost/accuracy map and prints the cheapest fix lbm/fluid and "

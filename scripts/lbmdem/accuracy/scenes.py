@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
 from lbmdem.accuracy.settings import Settings
@@ -123,13 +121,13 @@ class SphereSettling(Scene):
     primary = "u_terminal"
 
     def __init__(self, re: float, height_d: float, name: str, density_ratio: float = 2.5,
-                 wall_gap_dx: float | None = None) -> None:
+                 wall_gap_dx: float | None = None, width_d: float = 6.0) -> None:
         """wall_gap_dx: start the sphere this many dx from the x = 0 wall (None: on the box axis)."""
         self.re = re
         self.name = name
         self.density_ratio = density_ratio
         self.wall_gap_dx = wall_gap_dx
-        self.width_d = 6.0
+        self.width_d = width_d
         self.height_d = height_d
         self.nu = viscosity_for_reynolds(re, self.diameter, self.density_ratio)
         self.u_sn = re * self.nu / self.diameter
@@ -411,5 +409,3 @@ def all_scenes(library: Path) -> dict[str, Scene]:
                            GrainSettling(library, name="grain_long", long=True)]
     return {s.name: s for s in scenes}
 
-
-SceneFactory = Callable[[Path], dict[str, Scene]]
