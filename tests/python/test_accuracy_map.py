@@ -236,3 +236,28 @@ def test_experiment_decks_take_their_knobs_from_the_map(quick_map, tmp_path: Pat
     text = next(tmp_path.rglob("in.flume")).read_text()
     assert f"ma {p.settings.mach:g}" in text
     assert ("precision single" in text) == (p.settings.precision == "single")
+
+
+def test_settling_decks_keep_les_when_the_map_measured_at_a_higher_tau(tmp_path: Path) -> None:
+    """The sphere scenes settle at tau 0.6; water grains at dx 0.5 mm run at tau ~0.5008, where the stability
+    map stops without LES: a map setting without LES must not remove the scale's Cs 0.1 and bulk_tau 1, while
+    its Mach number is taken."""
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    name = "IN-coarse-anm-00005"
+    (lib / f"{name}.multisphere").write_text((REPO / "multisphere_templates" / f"{name}.multisphere").read_text())
+    rows = (REPO / "multisphere_templates" / "metadata.csv").read_text().splitlines()
+    (lib / "metadata.csv").write_text("\n".join([rows[0]] + [r for r in rows[1:] if name in r]) + "\n")
+    recs = []
+    for sc in planner.PLAN_SCENES["settling"]:
+        r = _rec(sc, 8, 0.2, 0.01, 30.0)
+        r["settings"] = Settings(d_dx=8, mach=0.2, cs=0.0, bulk_tau=0.0).as_dict()
+        recs.append({**r, "tau": 0.6})
+    store = tmp_path / "map.json"
+    sweep.save(store, recs, {})
+    rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",
+                      "--library", str(lib), "--out", str(tmp_path / "decks"), "--target-error", "0.02",
+                      "--accuracy-map", str(store)])
+    assert rc == 0
+    text = next((tmp_path / "decks").rglob("in.settling")).read_text()
+    assert "ma 0.2" in text and "Cs 0.1" in text and "bulk_viscosity" in text

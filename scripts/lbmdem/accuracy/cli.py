@@ -189,6 +189,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
           f"d {diameter:g} m and u_max {u_max:g} m/s they give tau {tau_user:.4f}"
           + (" (outside the measured range: the error may differ)" if taus and not
              (min(taus) - 0.01 <= tau_user <= max(taus) + 0.01) else ""))
+    if tau_user < 0.51 and p.settings.cs == 0:
+        print("# WARNING: at tau < 0.51 without LES the stability map's bed flow stops (tau 0.5016); add Cs 0.1-0.17 "
+              "(docs/accuracy_map.md, \"Stability map\")")
     for line in planner.keyword_lines(p.settings, diameter, u_max, nu=args.nu):
         print(line)
     return 0 if p.meets_target else 3

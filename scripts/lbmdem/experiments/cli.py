@@ -202,17 +202,26 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     d_dx = min(levels, key=lambda v: abs(v - grain_d / fl.dx))
     plan = planner.choose(records, scene, target, d_dx=d_dx)
     s = plan.settings
-    changes: dict[str, Any] = {"mach": s.mach, "smagorinsky": s.cs, "collision": s.collision,
-                               "geometry_tolerance": s.geometry_tolerance}
+    changes: dict[str, Any] = {"mach": s.mach, "collision": s.collision, "geometry_tolerance": s.geometry_tolerance}
+    # the stability knobs (LES, bulk viscosity) carry over only when the deck runs at a tau the map measured:
+    # below it (water grains: tau ~ 0.501) the stability map stops without LES, so the scale's values stay
+    tau_deck = s.tau(fl.nu, fl.dx, s.dt_lbm(fl.dx, fl.u_max))
+    taus = [float(r["tau"]) for r in records if r["scene"] in scene and r["settings"] == s.as_dict()]
+    near = bool(taus) and tau_deck >= min(taus) - 0.01
+    if near:
+        changes["smagorinsky"] = s.cs
     if getattr(args, "precision", None) is None:
         changes["precision"] = s.precision
-    if getattr(args, "bulk_tau", None) is None:
+    if getattr(args, "bulk_tau", None) is None and near:
         changes["bulk_tau"] = s.bulk_tau
     if getattr(args, "interpolation", None) is None:
         changes["interpolation"] = s.interpolation
     verdict = "meets" if plan.meets_target else "does NOT meet (the most accurate measured)"
     print(f"accuracy map ({' + '.join(scene)} at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}): {plan.record['label']} "
           f"{verdict} the target {100 * target:g} %, expected error {100 * plan.expected_error():.2f} %")
+    if not near:
+        print(f"  this deck runs at tau {tau_deck:.4f}, below the map's tau for it ({min(taus, default=0):.4f}): "
+              f"Cs {fl.smagorinsky:g} and bulk_tau {fl.bulk_tau:g} of the scale kept (docs/accuracy_map.md)")
     return replace(fl, **changes)
 
 
