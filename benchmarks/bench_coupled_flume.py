@@ -25,7 +25,6 @@ import hashlib
 import json
 import math
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -38,6 +37,7 @@ sys.path.insert(0, str(REPO / "scripts"))
 
 from lbmdem.experiments.decks import Contact, _dem_header, _templates_block, flume_walls  # noqa: E402
 from lbmdem.experiments.library import choose, filter_sizes, load_library, primes_above  # noqa: E402
+from lbmdem.machine import cpu_model, isa  # noqa: E402
 
 L, W, H = 0.12, 10.5e-3, 0.15  # the paper flume [m]
 DX = 0.5e-3
@@ -48,24 +48,6 @@ PREP_DT = 1e-5  # the dry bed preparation's DEM step (contact time of the smalle
 BATCH = 60  # templates defined at a time (LIGGGHTS' template init grows like K^3, docs/templates.md)
 SETTLED_TOP = 0.14  # m: the highest sphere centre (grains jam between the side walls), below the 0.15 m lid
 SETTLED_KE = 1e-6  # J: the whole bed's kinetic energy at rest (grains slower than ~5 mm/s)
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def isa() -> str:
-    try:
-        flags = next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags")).split()
-    except (OSError, StopIteration):
-        return "unknown"
-    return "avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else "sse"
 
 
 def gravity() -> tuple[float, float, float]:

@@ -31,9 +31,9 @@ REPO = HERE.parent
 sys.path.insert(0, str(REPO / "scripts"))
 sys.path.insert(0, str(HERE))
 
-from bench_coupled_flume import cpu_model, isa  # noqa: E402
 from lbmdem.experiments import decks, pipelines  # noqa: E402
 from lbmdem.experiments.library import load_library  # noqa: E402
+from lbmdem.machine import cpu_model, isa  # noqa: E402
 
 GRAIN = "IN-coarse-anm-00005"
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from lbmdem.accuracy import claim, pareto, planner, sweep
-from lbmdem.accuracy.scenes import all_scenes, di_felice_wall_factor, schiller_naumann_cd, viscosity_for_reynolds
+from lbmdem.accuracy.scenes import all_scenes, dem_preamble, di_felice_wall_factor, schiller_naumann_cd, viscosity_for_reynolds
 from lbmdem.accuracy.settings import Settings
 from lbmdem.cli import main as lbmdem_main
 
@@ -157,21 +157,7 @@ def test_plan_prints_fix_lines_that_liggghts_accepts(quick_map, liggghts_lbm: Pa
     assert "fix lbm all lbm/fluid" in text and "fix couple all lbm/couple fluid lbm" in text
     fluid = text.replace("boundary ...  # your scene's walls and drive",
                          "boundary x periodic boundary y periodic boundary z noslip")
-    deck = f"""units si
-atom_style sphere
-atom_modify map array sort 0 0
-boundary p p f
-newton off
-communicate single vel yes cutoff 0.008
-region box block 0 0.012 0 0.012 0 0.016 units box
-create_box 1 box
-neighbor 0.001 bin
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.3
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
-pair_style gran model hertz tangential history
-pair_coeff * *
+    deck = f"""{dem_preamble("p p f", (0.012, 0.012, 0.016), 0.004, 1e-5)}
 create_atoms 1 single 0.006 0.006 0.008 units box
 set atom 1 diameter 0.004 density 2500
 {fluid}
@@ -206,7 +192,7 @@ def test_claim_calibrates_sk_on_some_grains_and_tests_it_on_the_others(monkeypat
     grains hit their reference exactly; costs follow (1/dx)^4."""
     refs: dict[str, float] = {}
 
-    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0, keep=False):
+    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0):
         g = scene.grain
         u_ref = refs.setdefault(g, 0.25 + 0.01 * len(refs))
         dx = scene.diameter / s.d_dx

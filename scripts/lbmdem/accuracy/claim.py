@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from lbmdem.accuracy import sweep
+from lbmdem.machine import cpu_model, isa
 from lbmdem.accuracy.scenes import GrainSettling
 from lbmdem.accuracy.settings import Settings
 
@@ -98,7 +99,7 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
         "sk0_errors": sk0, "core_s_fine": cost_fine, "core_s_coarse": cost_coarse,
         "cost_ratio": cost_fine / cost_coarse,
         "meets_claim": bool(max(abs(e) for e in errors.values()) <= 0.03 and cost_fine / cost_coarse >= 16.0),
-        "cpu": sweep.cpu_model(), "isa": sweep.isa(),
+        "cpu": cpu_model(), "isa": isa(),
     }
     store.write_text(json.dumps({"verdict": verdict, "runs": runs}, indent=1) + "\n")
     return verdict

@@ -107,16 +107,8 @@ def keyword_lines(s: Settings, diameter: float, u_max: float, nu: float = 1e-6, 
     user rounds it to a divisor of the box, which changes the error little (d/dx within a few per cent)."""
     dx = diameter / s.d_dx
     dt = s.dt_lbm(dx, u_max)
-    fluid = [f"fix lbm all lbm/fluid dx {dx:.10g} nu {nu:g} rho {rho:g} u_max {u_max:g} ma {s.mach:g}"]
-    if s.collision != "trt":
-        fluid.append(f"collision {s.collision}")
-    if s.cs > 0:
-        fluid.append(f"Cs {s.cs:g}")
-    if s.bulk_tau > 0:
-        fluid.append(f"bulk_viscosity {s.bulk_viscosity(dx, dt):.6g}")
-    if s.precision != "double":
-        fluid.append(f"precision {s.precision}")
-    fluid.append("boundary ...  # your scene's walls and drive")
+    fluid = ([f"fix lbm all lbm/fluid dx {dx:.10g} nu {nu:g} rho {rho:g} u_max {u_max:g} ma {s.mach:g}"]
+             + s.model_keywords(dx, dt) + ["boundary ...  # your scene's walls and drive"])
     return [f"timestep {dt / s.substeps:.10g}  # {s.substeps} DEM steps per LBM step (dt_lbm {dt:.4g} s)",
             " &\n    ".join(fluid),
             f"fix couple all lbm/couple fluid lbm {s.couple_keywords()}"]

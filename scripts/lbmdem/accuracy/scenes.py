@@ -78,6 +78,29 @@ def _thermo_table(stdout: str) -> tuple[list[str], np.ndarray]:
     return header, np.array(rows, dtype=float).reshape(-1, len(header) if header else 0)
 
 
+def dem_preamble(boundary: str, box: tuple[float, float, float], d: float, dem_dt: float) -> str:
+    """The LIGGGHTS lines every scene deck starts with: SI units, a box [0, L] of one atom type, Hertz contacts
+    of soft glass-like spheres (none of the scenes relies on contact physics), the DEM time step."""
+    Lx, Ly, Lz = box
+    return f"""units si
+atom_style sphere
+atom_modify map array sort 0 0
+boundary {boundary}
+newton off
+communicate single vel yes cutoff {2 * d:g}
+region box block 0 {Lx:.10g} 0 {Ly:.10g} 0 {Lz:.10g} units box
+create_box 1 box
+neighbor {d / 4:g} bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.3
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep {dem_dt:.10g}"""
+
+
 def slope_speed(t: np.ndarray, z: np.ndarray, lo: float, hi: float) -> float:
     """Mean settling speed from the slope of z(t) between fractions lo..hi of the record (the instantaneous
     velocity carries the impulses of nodes changing between solid and fluid)."""
@@ -157,23 +180,7 @@ class SphereSettling(Scene):
         wall = ("" if self.wall_gap_dx is None else
                 "fix xwall all wall/gran model hertz tangential history primitive type 1 xplane 0.0\n")
         text = f"""# Cost/accuracy map, scene {self.name}: {self.description}
-units si
-atom_style sphere
-atom_modify map array sort 0 0
-boundary f f f
-newton off
-communicate single vel yes cutoff {2 * d:g}
-region box block 0 {W:.10g} 0 {W:.10g} 0 {H:.10g} units box
-create_box 1 box
-neighbor {d / 4:g} bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.3
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
-pair_style gran model hertz tangential history
-pair_coeff * *
-timestep {dt / s.substeps:.10g}
+{dem_preamble("f f f", (W, W, H), d, dt / s.substeps)}
 fix grav all gravity {G:g} vector 0 0 -1
 {wall}create_atoms 1 single {x0:.10g} {W / 2 + 0.2 * dx:.10g} {H - 1.5 * d:.10g} units box
 set atom 1 diameter {d:g} density {rho_p:g}
@@ -348,23 +355,7 @@ class RestingBed(Scene):
                       f"\nvelocity drop set 0 0 {-self.drop_speed:g} units box")
             free = "fix nve drop nve/sphere\n"
         text = f"""# Cost/accuracy map, scene {self.name}: {self.description}
-units si
-atom_style sphere
-atom_modify map array sort 0 0
-boundary p p f
-newton off
-communicate single vel yes cutoff {2 * d:g}
-region box block 0 {Lx:.10g} 0 {Ly:.10g} 0 {Lz:.10g} units box
-create_box 1 box
-neighbor {d / 4:g} bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.3
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.5
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
-pair_style gran model hertz tangential history
-pair_coeff * *
-timestep {dt / s.substeps:.10g}
+{dem_preamble("p p f", (Lx, Ly, Lz), d, dt / s.substeps)}
 fix grav all gravity {G * g:.10g} vector {self.slope / g:.10g} 0 {-1.0 / g:.10g}
 {atoms}
 # the bed is held: no integrator, the spheres keep their places

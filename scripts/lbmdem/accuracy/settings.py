@@ -48,9 +48,9 @@ class Settings:
     def tau(self, nu: float, dx: float, dt_lbm: float) -> float:
         return 0.5 + 3.0 * nu * dt_lbm / (dx * dx)
 
-    def fluid_keywords(self, dx: float, dt_lbm: float) -> str:
-        """The map's knobs as fix lbm/fluid keywords (dx, nu, rho, boundaries and drive are the scene's)."""
-        parts = [f"dt_lbm {dt_lbm:.10g}"]
+    def model_keywords(self, dx: float, dt_lbm: float) -> list[str]:
+        """fix lbm/fluid keywords of the fluid model: collision, LES, bulk viscosity, precision (defaults left out)."""
+        parts = []
         if self.collision != "trt":
             parts.append(f"collision {self.collision}")
         if self.cs > 0:
@@ -59,7 +59,11 @@ class Settings:
             parts.append(f"bulk_viscosity {self.bulk_viscosity(dx, dt_lbm):.6g}")
         if self.precision != "double":
             parts.append(f"precision {self.precision}")
-        return " ".join(parts)
+        return parts
+
+    def fluid_keywords(self, dx: float, dt_lbm: float) -> str:
+        """The map's knobs as fix lbm/fluid keywords (dx, nu, rho, boundaries and drive are the scene's)."""
+        return " ".join([f"dt_lbm {dt_lbm:.10g}"] + self.model_keywords(dx, dt_lbm))
 
     def couple_keywords(self) -> str:
         parts = [f"shrink {self.shrink:g} buoyancy yes"]

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from lbmdem.accuracy import sweep
+from lbmdem.machine import cpu_model, isa
 from lbmdem.accuracy.scenes import RestingBed, Scene, SphereSettling
 from lbmdem.accuracy.settings import Settings
 
@@ -117,7 +118,7 @@ def run_cases(cases: Sequence[Case], exe: Path, workdir: Path, store: Path, time
                         "first_stopped": stopped[0]["value"] if stopped else None,
                         "guard_message": stopped[0]["stop_reason"] if stopped else None})
     store.parent.mkdir(parents=True, exist_ok=True)
-    store.write_text(json.dumps({"meta": {"cpu": sweep.cpu_model(), "isa": sweep.isa(), "doc": __doc__},
+    store.write_text(json.dumps({"meta": {"cpu": cpu_model(), "isa": isa(), "doc": __doc__},
                                  "cases": results}, indent=1) + "\n")
     return results
 

@@ -12,7 +12,6 @@ import datetime as _dt
 import json
 import math
 import os
-import platform
 import re
 import shutil
 import subprocess
@@ -23,29 +22,11 @@ from typing import Any, Callable, Iterable, Sequence
 
 from lbmdem.accuracy.scenes import Scene
 from lbmdem.accuracy.settings import Settings
+from lbmdem.machine import cpu_model, isa
 
 Record = dict[str, Any]
 NAN_RE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf)(?![A-Za-z_])", re.IGNORECASE)
 ERROR_RE = re.compile(r"^(ERROR(?: on proc \d+)?: .*?)(?: \(\S+:\d+\))?$")
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def isa() -> str:
-    """Widest vector instruction set of this CPU (the build uses -march=native)."""
-    try:
-        flags = next(l for l in Path("/proc/cpuinfo").read_text().splitlines() if l.startswith("flags")).split()
-    except (OSError, StopIteration):
-        return "unknown"
-    return "avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else "sse"
 
 
 def full_plan(scene: Scene) -> list[Settings]:
@@ -94,10 +75,6 @@ def _unique(runs: Iterable[Settings]) -> list[Settings]:
     return out
 
 
-def record_key(r: Record) -> str:
-    return json.dumps([r["scene"], r["settings"], r["cost"]["ranks"]], sort_keys=True)
-
-
 def load(path: Path) -> list[Record]:
     if not path.exists():
         return []
@@ -136,9 +113,8 @@ def stop_reason(stdout: str, returncode: int) -> str:
     return f"exit code {returncode}: {tail[-300:]}"
 
 
-def run_one(scene: Scene, s: Settings, workdir: Path, exe: Path, ranks: int = 1, timeout: float = 3600.0,
-            keep: bool = False) -> Record:
-    """Write the scene's deck for s, run it, measure it. The run's folder is removed unless keep."""
+def run_one(scene: Scene, s: Settings, workdir: Path, exe: Path, ranks: int = 1, timeout: float = 3600.0) -> Record:
+    """Write the scene's deck for s, run it, measure it, remove its folder."""
     folder = workdir / f"{scene.name}-{abs(hash((scene.name, s, ranks))):x}"
     if folder.exists():
         shutil.rmtree(folder)
@@ -179,8 +155,7 @@ def run_one(scene: Scene, s: Settings, workdir: Path, exe: Path, ranks: int = 1,
             rec["observables"] = obs
         except (ValueError, KeyError, IndexError) as exc:
             rec["stable"], rec["stop_reason"] = False, f"no measurement: {exc}"
-    if not keep:
-        shutil.rmtree(folder, ignore_errors=True)
+    shutil.rmtree(folder, ignore_errors=True)
     return rec
 
 

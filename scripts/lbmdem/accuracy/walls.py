@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from lbmdem.accuracy import sweep
+from lbmdem.machine import cpu_model, isa
 from lbmdem.accuracy.scenes import SphereSettling
 
 # (Re, width / d, height / d): the map's box, a taller one, then wider ones
@@ -39,6 +40,6 @@ def run_walls(exe: Path, workdir: Path, store: Path, d_dx: float = 6.0, jobs: in
     with ThreadPoolExecutor(max_workers=max(jobs, 1)) as pool:
         rows = list(pool.map(one, CASES))
     store.parent.mkdir(parents=True, exist_ok=True)
-    store.write_text(json.dumps({"meta": {"cpu": sweep.cpu_model(), "isa": sweep.isa(), "doc": __doc__},
+    store.write_text(json.dumps({"meta": {"cpu": cpu_model(), "isa": isa(), "doc": __doc__},
                                  "runs": rows}, indent=1) + "\n")
     return rows
