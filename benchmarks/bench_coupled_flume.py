@@ -143,12 +143,13 @@ COUPLE_COLS = ["f_couple[7]", "f_couple[17]", "f_couple[18]", "f_couple[19]", "f
 
 
 def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, tol: float | None, warmup: int,
-              steps: int, u0: float, grid: str = "x") -> str:
+              steps: int, u0: float, grid: str = "x", precision: str = "double") -> str:
     """One benchmark run: the bed from `restart` (None: an empty box), the fluid if asked, lbm/couple at
     shrink sk (None: not coupled) and geometry_tolerance tol (None: the keyword left out and only the
     thermo columns of the solver before the geometry cache, for --before-exe); `warmup` then `steps`
     LBM steps of EVERY DEM steps each, thermo output every LBM step of the timed run. grid "x": the ranks
-    split the flume along x (the decks' processors line), "auto": LIGGGHTS' own choice (2 ranks: along z)."""
+    split the flume along x (the decks' processors line), "auto": LIGGGHTS' own choice (2 ranks: along z).
+    precision: fix lbm/fluid's population precision."""
     mats = _dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, Contact(), DT, 1.00448e-3, gravity())
     head = ([f"processors {ranks} 1 1"] if grid == "x" else []) + [
         "atom_style sphere", "atom_modify map array sort 0 0", "boundary p f f",
@@ -162,7 +163,7 @@ def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, t
     body += mats.split("create_box 1 domain\n", 1)[1].splitlines()
     body += flume_walls(W, H).splitlines()
     if fluid:
-        body.append(FLUID.format(u0=u0))
+        body.append(FLUID.format(u0=u0) + ("" if precision == "double" else f" precision {precision}"))
     if restart is not None:
         body.append("fix integr all multisphere allow_group_and_set yes")
     cols = ["step", "atoms", "cpu"]
@@ -246,6 +247,9 @@ def main() -> None:
     ap.add_argument("--grid", nargs="+", choices=("x", "auto"), default=["x"],
                     help="processor grid: x = split along the flume (the decks' choice), auto = LIGGGHTS' default "
                          "(for 2 ranks a cut across the height: the bed on one rank)")
+    ap.add_argument("--precision", nargs="+", choices=("double", "single"), default=["double"],
+                    help="fix lbm/fluid's population precision (each with its own fluid-alone run); the shipped "
+                         "flume decks use the first")
     args = ap.parse_args()
     exe = str(Path(args.exe).resolve())
     restart = prepare_bed(exe, args.cache_dir.resolve(), args.grains, args.prep_ranks)
@@ -256,7 +260,7 @@ def main() -> None:
           f"{EVERY} DEM steps per LBM step, {args.warmup} + {args.steps} LBM steps per run")
     print(f"command: python3 benchmarks/bench_coupled_flume.py --ranks {' '.join(map(str, args.ranks))} "
           f"--sk {' '.join(f'{x:g}' for x in args.sk)} --cache-tol {' '.join(f'{x:g}' for x in args.cache_tol)} "
-          f"--steps {args.steps} --u0 {args.u0:g} --grid {' '.join(args.grid)}"
+          f"--steps {args.steps} --u0 {args.u0:g} --grid {' '.join(args.grid)} --precision {' '.join(args.precision)}"
           + (f" --before-exe {args.before_exe}" if args.before_exe else ""))
     work = args.cache_dir.resolve() / "runs"
     work.mkdir(parents=True, exist_ok=True)
@@ -264,15 +268,17 @@ def main() -> None:
     phases = ["kernel", "halo", "walls", "geometry", "links", "after", "checks"]
     print(f"{'ranks':>5} {'Sk':>4} {'tol':>5} {'links':>8} {'step ms':>8} {'fluid':>6} {'ratio':>6} {'DEM':>6} "
           + " ".join(f"{p:>8}" for p in phases) + f" {'flag':>6} {'refill':>6} {'search':>6} {'rebuilt':>7}")
-    for ranks, grid in ((r, g) for r in args.ranks for g in (args.grid if r > 1 else ["x"])):
-        fl, fl_loop, _ = run_case(exe, work, f"fluid_np{ranks}{grid}",
-                                  case_deck(None, ranks, True, None, 0, args.warmup, n, args.u0, grid), ranks)
+    for ranks, grid, prec in ((r, g, pr) for r in args.ranks for g in (args.grid if r > 1 else ["x"])
+                              for pr in args.precision):
+        pt = "" if prec == "double" else "_single"
+        fl, fl_loop, _ = run_case(exe, work, f"fluid_np{ranks}{grid}{pt}",
+                                  case_deck(None, ranks, True, None, 0, args.warmup, n, args.u0, grid, prec), ranks)
         fluid_ms = 1e3 * fl_loop / n
         dem, dem_loop, _ = run_case(exe, work, f"dem_np{ranks}{grid}",
                                     case_deck(restart, ranks, False, None, 0, args.warmup, n, args.u0, grid), ranks)
         dem_ms = 1e3 * dem_loop / n
         nodes = 240 * 21 * 300
-        print(f"{ranks:>5} grid {grid}: fluid alone {fluid_ms:8.2f} ms/step ({nodes / (fluid_ms * 1e3):.1f} MLUPS), "
+        print(f"{ranks:>5} grid {grid} {prec}: fluid alone {fluid_ms:8.2f} ms/step ({nodes / (fluid_ms * 1e3):.1f} MLUPS), "
               f"DEM alone {dem_ms:.2f} ms per LBM step ({int(dem['atoms'])} spheres)")
         for sk in args.sk:
             if args.before_exe:
@@ -286,15 +292,15 @@ def main() -> None:
                                              round(fluid_ms, 3), "ratio": round(bms / fluid_ms, 3),
                                              "exe": args.before_exe, "cpu": cpu_model(), "isa": isa()}), flush=True)
             for tol in args.cache_tol:
-                name = f"np{ranks}{grid}_sk{sk:g}_tol{tol:g}"
+                name = f"np{ranks}{grid}_sk{sk:g}_tol{tol:g}{pt}"
                 c, loop, wall = run_case(exe, work, name, case_deck(restart, ranks, True, sk, tol, args.warmup, n,
-                                                                    args.u0, grid), ranks)
+                                                                    args.u0, grid, prec), ranks)
                 ms = 1e3 * loop / n
                 ph = {p: 1e3 * c[col] / n for p, col in zip(phases, FLUID_COLS)}
                 flag, refill, links_t, search = (1e3 * c[f"f_couple[{k}]"] / n for k in (18, 19, 20, 24))
                 rebuilt_mean = c["f_couple[25]"] / n
                 rec = {"kind": "coupled_flume", "ranks": ranks, "grid": grid, "grains": int(c["f_couple[17]"]),
-                       "sk": sk,
+                       "sk": sk, "precision": prec,
                        "geometry_tolerance": tol, "links": int(c["f_couple[7]"]), "ms_per_lbm_step": round(ms, 3),
                        "fluid_ms_per_lbm_step": round(fluid_ms, 3), "ratio": round(ms / fluid_ms, 3),
                        "dem_ms_per_lbm_step": round(dem_ms, 3),

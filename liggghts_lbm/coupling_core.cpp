@@ -890,6 +890,15 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
   bodies_ = std::move(current_bodies);
 }
 
+bool ParticleCoupling::prepare_geometry(FluidContext &ctx) {
+  size_for(ctx.lattice);
+  const auto t0 = Clock::now();
+  select_bodies(ctx);
+  timing_.cache += seconds_since(t0);
+  selected_ = true;
+  return !dirty_.empty();
+}
+
 void ParticleCoupling::update_geometry(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   size_for(lat);
@@ -897,7 +906,8 @@ void ParticleCoupling::update_geometry(FluidContext &ctx) {
   stats_.mass_created = stats_.mass_destroyed = 0.0;
 
   auto t0 = Clock::now();
-  select_bodies(ctx);
+  if (!selected_) select_bodies(ctx);
+  selected_ = false;
   timing_.cache += seconds_since(t0);
   const std::size_t nb = cache_.size();
   force_.assign(3 * nb, 0.0);

@@ -127,6 +127,10 @@ class ParticleCoupling : public CouplingHook {
   std::vector<Sphere> &spheres() { return spheres_; }
   std::vector<Body> &bodies() { return bodies_; }
 
+  // Which bodies are rebuilt this step (the cache decisions, from the
+  // particles only); true if any is, i.e. update_geometry will flag, cover or
+  // refill nodes. update_geometry() decides itself when this was not called.
+  bool prepare_geometry(FluidContext &context) override;
   // Phase 1 (steps 1-2 above): flags, removal of covered and refill of
   // uncovered OWNED nodes; ghost cells only get their flags (from the
   // geometry, identically on every rank). The caller then re-exchanges the
@@ -230,6 +234,7 @@ class ParticleCoupling : public CouplingHook {
   std::size_t cells_ = 0;
   int n_[3] = {0, 0, 0};
   bool geometry_done_ = false;  // update_geometry() ran, before_collide() pending
+  bool selected_ = false;       // prepare_geometry() ran, update_geometry() pending
 };
 
 }  // namespace coupling

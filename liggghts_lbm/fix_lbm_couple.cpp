@@ -294,9 +294,22 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
   }
 }
 
-void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
+bool FixLbmCouple::hook_prepare_geometry(lbm::FluidContext &ctx) {
+  // the first step after read_restart restores the flags first (below): its
+  // cache decisions are taken after that, in update_geometry
+  if (restore_flags_) return true;
   gather_particles(ctx);
   core_.options() = options_;
+  prepared_ = true;
+  return core_.prepare_geometry(ctx);
+}
+
+void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
+  if (!prepared_) {
+    gather_particles(ctx);
+    core_.options() = options_;
+  }
+  prepared_ = false;
   if (restore_flags_) {
     // first LBM step after read_restart: the solid nodes of the step before
     // the restart, so that this step covers/refills exactly what the straight

@@ -75,6 +75,7 @@ class FixLbmCouple : public Fix {
   class Hook : public lbm::CouplingHook {
    public:
     explicit Hook(FixLbmCouple *f) : fix(f) {}
+    bool prepare_geometry(lbm::FluidContext &ctx) override { return fix->hook_prepare_geometry(ctx); }
     void update_geometry(lbm::FluidContext &ctx) override { fix->hook_update_geometry(ctx); }
     void before_collide(lbm::FluidContext &ctx) override { fix->hook_before_collide(ctx); }
     void after_step(lbm::FluidContext &ctx) override { fix->hook_after_step(ctx); }
@@ -82,6 +83,7 @@ class FixLbmCouple : public Fix {
   };
   friend class Hook;
 
+  bool hook_prepare_geometry(lbm::FluidContext &ctx);
   void hook_update_geometry(lbm::FluidContext &ctx);
   void hook_before_collide(lbm::FluidContext &ctx);
   void hook_after_step(lbm::FluidContext &ctx);
@@ -100,6 +102,7 @@ class FixLbmCouple : public Fix {
   class FixGravity *gravity_ = nullptr;
   Hook hook_;
   bool hook_registered_ = false;
+  bool prepared_ = false;  // this LBM step's particles gathered by hook_prepare_geometry
   lbm::coupling::ParticleCoupling core_;
 
   // Body index space: multisphere bodies by tag (tag - 1), then plain sphere

@@ -30,6 +30,7 @@
 #include <algorithm>
 
 #include <cstring>
+#include <type_traits>
 
 namespace lbm {
 namespace {
@@ -52,6 +53,21 @@ int mirror_direction(int i, int dim_mask) {
 
 // ---- one rule per wall type ------------------------------------------------
 // Wall velocity u_w of face h seen by the fluid node at x (cell c), for the
+// Inline so that the row-wise face code vectorises it (navier_slip_velocity()).
+inline double navier_fit(double u1, double u2, double slip_length, double magic) {
+  // Quadratic u(n) = a0 + a1 n + a2 n^2 of the fluid (n = distance from the
+  // wall) through u1 = u(1/2), u2 = u(3/2) with the Navier condition a0 = b a1:
+  //   a1 = (9 u1 - u2) / (3 + 8 b),  a2 = 4 (u1 - (b + 1/2) a1).
+  // Half-way bounce-back with wall velocity u_w gives, for a parabola, a fluid
+  // wall value a0 = u_w - (16 Lambda - 3)/12 a2 (zero for Lambda = 3/16), so
+  // the wall velocity that yields a0 = b a1 is
+  //   u_w = b a1 + (16 Lambda - 3)/12 a2.
+  const double b = slip_length;
+  const double a1 = (9.0 * u1 - u2) / (3.0 + 8.0 * b);
+  const double a2 = 4.0 * (u1 - (b + 0.5) * a1);
+  return b * a1 + (16.0 * magic - 3.0) / 12.0 * a2;
+}
+
 // Ladd moving-wall term: kNoSlip 0, kMoving the given velocity, kNavierSlip
 // the slip velocity of the quadratic through the first two fluid nodes along
 // the normal (navier_slip_velocity()). u1: velocity at x.
@@ -73,7 +89,7 @@ void wall_velocity(const FaceBoundary &fb, int h, const NodeVelocity &node1, Nod
       const bool quad = node2(u2);
       for (int e = 0; e < 3; ++e)
         uw[e] = e == dg ? 0.0
-                        : (quad ? navier_slip_velocity(node1.u[e], u2[e], fb.slip_length, fb.bounce_back_magic)
+                        : (quad ? navier_fit(node1.u[e], u2[e], fb.slip_length, fb.bounce_back_magic)
                                 : navier_slip_velocity_linear(node1.u[e], fb.slip_length));
       return;
     }
@@ -102,6 +118,98 @@ inline bool has_wall_velocity(FaceType t) { return t == FaceType::kMoving || t =
 inline double ladd_term(int i, double rho, const double uw[3]) {
   const double cuw = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
   return 2.0 * kWeight[i] * rho * cuw / kCs2;
+}
+
+// Density and velocity u = (sum c_i f*_i - F/2)/rho from the post-collision
+// values of N consecutive nodes (post[i] + base: node 0's post slot of i), N a
+// multiple of 4. The additions run in the order of Lattice::moments() (i =
+// 0..18), and the terms with c_i = 0 are left out (adding c_i f_i = +-0
+// changes no sum; the products by +-1 are exact), so the values are those of
+// Lattice::moments() bit for bit. Explicit 4-wide vectors (GCC/Clang vector
+// extensions): the N nodes' accumulators stay in registers across the 19
+// population streams; the auto-vectoriser left this scalar with spills.
+using Vec4d = double __attribute__((vector_size(32)));
+using Vec4f = float __attribute__((vector_size(16)));
+
+template <class T>
+inline void load4(const T *p, Vec4d &v) {
+  if constexpr (std::is_same_v<T, double>) {
+    std::memcpy(&v, p, sizeof v);
+  } else {
+    Vec4f f;
+    std::memcpy(&f, p, sizeof f);
+    v = __builtin_convertvector(f, Vec4d);
+  }
+}
+
+template <int I, int V, class T>
+inline void accumulate_moments(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t base, Vec4d (&r)[V],
+                               Vec4d (&jx)[V], Vec4d (&jy)[V], Vec4d (&jz)[V]) {
+  if constexpr (I < kQ) {
+    const T *a = A + (post[I] + base);
+    for (int k = 0; k < V; ++k) {
+      Vec4d fi;
+      load4(a + 4 * k, fi);
+      fi += kWeight[I];
+      r[k] += fi;
+      if constexpr (kCx[I] > 0) jx[k] += fi;
+      if constexpr (kCx[I] < 0) jx[k] -= fi;
+      if constexpr (kCy[I] > 0) jy[k] += fi;
+      if constexpr (kCy[I] < 0) jy[k] -= fi;
+      if constexpr (kCz[I] > 0) jz[k] += fi;
+      if constexpr (kCz[I] < 0) jz[k] -= fi;
+    }
+    accumulate_moments<I + 1>(A, post, base, r, jx, jy, jz);
+  }
+}
+
+constexpr int kMomentChunk = 8;  // nodes per register block: 4 moments x 2 vectors
+
+template <int N, class T>
+inline void chunk_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t base, const double *force,
+                           double *rho, double *ux, double *uy, double *uz) {
+  static_assert(N % 4 == 0, "whole vectors");
+  constexpr int V = N / 4;
+  Vec4d r[V], jx[V], jy[V], jz[V];
+  for (int k = 0; k < V; ++k) r[k] = jx[k] = jy[k] = jz[k] = Vec4d{0.0, 0.0, 0.0, 0.0};
+  accumulate_moments<0>(A, post, base, r, jx, jy, jz);
+  for (int k = 0; k < V; ++k) {
+    if (force) {
+      jx[k] -= 0.5 * force[0];
+      jy[k] -= 0.5 * force[1];
+      jz[k] -= 0.5 * force[2];
+    }
+    const Vec4d inv = 1.0 / r[k];
+    const Vec4d u[3] = {jx[k] * inv, jy[k] * inv, jz[k] * inv};
+    std::memcpy(rho + 4 * k, &r[k], sizeof(Vec4d));
+    std::memcpy(ux + 4 * k, &u[0], sizeof(Vec4d));
+    std::memcpy(uy + 4 * k, &u[1], sizeof(Vec4d));
+    std::memcpy(uz + 4 * k, &u[2], sizeof(Vec4d));
+  }
+}
+
+// One node: the same arithmetic in scalars (the rest of a row).
+template <class T>
+inline void node_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t c, const double *force, double &rho,
+                          double &ux, double &uy, double &uz) {
+  double r = 0.0, jx = 0.0, jy = 0.0, jz = 0.0;
+  for (int i = 0; i < kQ; ++i) {
+    const double fi = static_cast<double>(A[post[i] + c]) + kWeight[i];
+    r += fi;
+    jx += kCx[i] * fi;
+    jy += kCy[i] * fi;
+    jz += kCz[i] * fi;
+  }
+  if (force) {
+    jx -= 0.5 * force[0];
+    jy -= 0.5 * force[1];
+    jz -= 0.5 * force[2];
+  }
+  const double inv = 1.0 / r;
+  rho = r;
+  ux = jx * inv;
+  uy = jy * inv;
+  uz = jz * inv;
 }
 
 // Interior of a wall face (nodes whose links cross face f only), row-wise on
@@ -170,34 +278,33 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
           const int m = std::min(kRow, w - x0);
           const std::ptrdiff_t cb = c0 + x0;
           auto row_moments = [&](std::ptrdiff_t base, double *r, double (*j)[kRow]) {
-            for (int x = 0; x < m; ++x) r[x] = j[0][x] = j[1][x] = j[2][x] = 0.0;
-            for (int i = 0; i < kQ; ++i) {
-              const T *__restrict a = A + (post[i] + base);
-              const double wi = kWeight[i], cx = kCx[i], cy = kCy[i], cz = kCz[i];
-              for (int x = 0; x < m; ++x) {
-                const double fi = static_cast<double>(a[x]) + wi;
-                r[x] += fi;
-                j[0][x] += cx * fi;
-                j[1][x] += cy * fi;
-                j[2][x] += cz * fi;
-              }
-            }
-            for (int x = 0; x < m; ++x) {
-              double jx = j[0][x], jy = j[1][x], jz = j[2][x];
-              if (force) {
-                jx -= 0.5 * force[0];
-                jy -= 0.5 * force[1];
-                jz -= 0.5 * force[2];
-              }
-              const double inv = 1.0 / r[x];
-              j[0][x] = jx * inv;  // now u
-              j[1][x] = jy * inv;
-              j[2][x] = jz * inv;
-            }
+            int x = 0;
+            for (; x + kMomentChunk <= m; x += kMomentChunk)
+              chunk_velocity<kMomentChunk>(A, post, base + x, force, r + x, j[0] + x, j[1] + x, j[2] + x);
+            for (; x < m; ++x) node_velocity(A, post, base + x, force, r[x], j[0][x], j[1][x], j[2][x]);
           };
           row_moments(cb, r1, j1);
           if (navier) row_moments(cb + to2, r2, j2);
-          for (int x = 0; x < m; ++x) {
+          // the common case, a row of fluid nodes whose second nodes are fluid
+          // too: the quadratic fit for the whole row in one vectorised loop
+          bool all_fluid = true;
+          for (int x = 0; x < m && all_fluid; ++x) all_fluid = t[x0 + x] == kFluid;
+          bool plain = navier && all_fluid;
+          for (int x = 0; x < m && plain; ++x) plain = type[cb + x + to2] == kFluid;
+          if (plain) {
+            const double b = fb.slip_length, magic = fb.bounce_back_magic;
+            for (int e = 0; e < 3; ++e) {
+              if (e == d) {
+                for (int x = 0; x < m; ++x) uw[e][x] = 0.0;
+                continue;
+              }
+              const double *__restrict u1 = j1[e];
+              const double *__restrict u2 = j2[e];
+              double *__restrict v = uw[e];
+              for (int x = 0; x < m; ++x) v[x] = navier_fit(u1[x], u2[x], b, magic);
+            }
+          }
+          for (int x = 0; x < m && !plain; ++x) {
             const std::ptrdiff_t c = cb + x;
             if (t[x0 + x] != kFluid) continue;
             NodeVelocity n1{r1[x], {j1[0][x], j1[1][x], j1[2][x]}};
@@ -221,6 +328,13 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
             T *__restrict to = A + (pull[k] + cb);
             const T *__restrict from = A + (bb[k] + cb);
             const std::uint8_t *__restrict tt = t + x0;
+            if (all_fluid) {  // no node to skip: one vectorised loop
+              for (int x = 0; x < m; ++x) {
+                const double u[3] = {uw[0][x], uw[1][x], uw[2][x]};
+                to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, r1[x], u)));
+              }
+              continue;
+            }
             for (int x = 0; x < m; ++x) {
               if (tt[x] != kFluid) continue;
               const double u[3] = {uw[0][x], uw[1][x], uw[2][x]};
@@ -235,17 +349,7 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
 }  // namespace
 
 double navier_slip_velocity(double u1, double u2, double slip_length, double magic) {
-  // Quadratic u(n) = a0 + a1 n + a2 n^2 of the fluid (n = distance from the
-  // wall) through u1 = u(1/2), u2 = u(3/2) with the Navier condition a0 = b a1:
-  //   a1 = (9 u1 - u2) / (3 + 8 b),  a2 = 4 (u1 - (b + 1/2) a1).
-  // Half-way bounce-back with wall velocity u_w gives, for a parabola, a fluid
-  // wall value a0 = u_w - (16 Lambda - 3)/12 a2 (zero for Lambda = 3/16), so
-  // the wall velocity that yields a0 = b a1 is
-  //   u_w = b a1 + (16 Lambda - 3)/12 a2.
-  const double b = slip_length;
-  const double a1 = (9.0 * u1 - u2) / (3.0 + 8.0 * b);
-  const double a2 = 4.0 * (u1 - (b + 0.5) * a1);
-  return b * a1 + (16.0 * magic - 3.0) / 12.0 * a2;
+  return navier_fit(u1, u2, slip_length, magic);
 }
 
 double navier_slip_velocity_linear(double u1, double slip_length) {

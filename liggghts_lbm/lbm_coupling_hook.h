@@ -24,6 +24,13 @@ struct FluidContext {
 class CouplingHook {
  public:
   virtual ~CouplingHook() = default;
+  // Called every LBM step before the step's first halo exchange. True:
+  // update_geometry may change owned nodes this step, and FluidSolver
+  // exchanges the full halo before and after it. False: the solid geometry
+  // is unchanged this step, update_geometry will neither change a node nor
+  // read a population, and FluidSolver exchanges only what the sweep reads
+  // (the 5-population halo, once). FluidSolver takes the maximum over ranks.
+  virtual bool prepare_geometry(FluidContext & /*context*/) { return true; }
   // Phase 1, called every LBM step right after the (first) halo exchange,
   // before the box-face walls: update the solid flags and change OWNED nodes
   // only (remove covered nodes, refill uncovered ones), reading ghost cells as

@@ -35,8 +35,8 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
   // neighbour cells that may be ghosts (in phase 0 from the ghost-post store,
   // lbm_lattice.h). So: kInward for the pure fluid, the
   // full halo (kAll) for such thin Navier blocks (decided collectively) and
-  // whenever a coupling hook is registered (hooks are added on all ranks by
-  // the fixes); a coupled step exchanges it twice, the second time after the
+  // in a coupled step whose geometry changes (hooks are added on all ranks by
+  // the fixes): that step exchanges it twice, the second time after the
   // hooks' update_geometry so that ghost copies of refilled nodes are exact.
   // Both exchanges are created here (collective).
   int need_all = 0;
@@ -109,13 +109,28 @@ void FluidSolver::step() {
     // Coupled step: the hooks change owned nodes only (update_geometry), then
     // a second full halo re-synchronises the ghost copies before the walls
     // and the links read them (before_collide); see lbm_coupling_hook.h.
-    halo_->exchange(lattice_);
-    const double t1 = MPI_Wtime();
+    // A step in which no hook changes the geometry (every body cached) needs
+    // neither the full halo (the refill's ghost moments) nor the second
+    // exchange: the 5-population halo once, as the fluid alone.
     FluidContext ctx = context();
+    int changes = 0;
+    for (CouplingHook *h : hooks_) changes |= h->prepare_geometry(ctx) ? 1 : 0;
+    int changes_any = changes;
+    MPI_Allreduce(&changes, &changes_any, 1, MPI_INT, MPI_MAX, decomp_.comm);
+    const double tp = MPI_Wtime();
+    const bool full = changes_any != 0 || !halo_inward_;
+    full_halo_steps_ += full ? 1 : 0;
+    if (full)
+      halo_->exchange(lattice_);
+    else
+      halo_inward_->exchange(lattice_);
+    const double t1 = MPI_Wtime();
     for (CouplingHook *h : hooks_) h->update_geometry(ctx);
     const double t2 = MPI_Wtime();
-    halo_->exchange(lattice_);
+    if (full) halo_->exchange(lattice_);
     const double t3 = MPI_Wtime();
+    t.geometry += tp - t0;
+    t0 = tp;
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
     const double t4 = MPI_Wtime();
     for (CouplingHook *h : hooks_) h->before_collide(ctx);

@@ -4,9 +4,12 @@
 // the order of lbm_lattice.h:
 //   halo exchange -> box-face walls -> stream_collide (in place, flips the
 //   phase) -> (every check_every steps) global checks; with coupling hooks:
-//   halo exchange -> hooks' update_geometry (owned nodes only) -> second halo
-//   exchange -> box-face walls -> hooks' before_collide -> stream_collide
-//   -> hooks' after_step -> (every check_every steps) global checks.
+//   hooks' prepare_geometry (does any hook change the geometry this step?
+//   reduced over ranks) -> halo exchange -> hooks' update_geometry (owned
+//   nodes only) -> second halo exchange -> box-face walls -> hooks'
+//   before_collide -> stream_collide -> hooks' after_step -> (every
+//   check_every steps) global checks. When no hook changes the geometry the
+//   step exchanges the 5-population halo once (no second exchange).
 // All collective calls are marked; every rank must make them together.
 #pragma once
 
@@ -66,7 +69,7 @@ struct FluidDiagnostics {
 struct StepTiming {
   double halo = 0.0;      // halo exchanges / periodic copies (both of a coupled step)
   double walls = 0.0;     // box-face boundaries
-  double geometry = 0.0;  // hooks' update_geometry
+  double geometry = 0.0;  // hooks' prepare_geometry (with its reduction) and update_geometry
   double links = 0.0;     // hooks' before_collide
   double kernel = 0.0;    // stream_collide
   double after = 0.0;     // hooks' after_step
@@ -89,8 +92,9 @@ class FluidSolver {
 
   // Coupling hooks, called in registration order. Not owned. Register them
   // on all ranks alike: with hooks, step() uses the full 19-population halo
-  // (HaloMode::kAll), without them the 5-population kInward halo where that
-  // suffices (see the constructor), so the choice must match across ranks.
+  // (HaloMode::kAll) twice in a step whose geometry changes and the
+  // 5-population kInward halo once otherwise (where that suffices, see the
+  // constructor), so the hooks must match across ranks.
   void add_hook(CouplingHook *hook);
   void remove_hook(CouplingHook *hook);
 
@@ -108,6 +112,9 @@ class FluidSolver {
   const double *body_force_lattice() const { return collision_.force; }
 
   long steps_done() const { return steps_; }
+  // Coupled steps that exchanged the full halo twice (a hook changed the
+  // geometry); the others exchanged the 5-population halo once.
+  long full_halo_steps() const { return full_halo_steps_; }
   const StepTiming &timing() const { return timing_; }
   void reset_timing() { timing_ = StepTiming(); }
   void set_steps_done(long n) { steps_ = n; }
@@ -153,6 +160,7 @@ class FluidSolver {
   std::unique_ptr<HaloExchange> halo_inward_;  // HaloMode::kInward for step() when sufficient; may be null
   std::vector<CouplingHook *> hooks_;
   long steps_ = 0;
+  long full_halo_steps_ = 0;
   StepTiming timing_;
   double last_mach_ = 0.0;
   long last_mach_step_ = -1;

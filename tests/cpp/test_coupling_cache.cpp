@@ -37,6 +37,7 @@ void grain(double x, double y, double z, const double v[3], int body, std::vecto
 struct SceneRun {
   std::vector<double> force, torque;   // per step, all bodies (3 each)
   std::vector<long long> rebuilt, links;
+  long full_halo_steps = 0;  // steps that exchanged the full halo (FluidSolver)
 };
 
 // Five grains in a periodic 40 x 24 x 24 box with a driven flow: grain 0
@@ -75,6 +76,7 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
     r.rebuilt.push_back(s.cpl.stats().bodies_rebuilt);
     r.links.push_back(s.cpl.stats().links);
   }
+  r.full_halo_steps = s.solver.full_halo_steps();
   return r;
 }
 
@@ -108,6 +110,10 @@ TEST(CouplingCache, StaticBodiesGiveBitwiseTheUncachedResult) {
   EXPECT_EQ(cached.rebuilt[0], 5);
   for (std::size_t t = 1; t < cached.rebuilt.size(); ++t) ASSERT_EQ(cached.rebuilt[t], 0) << "step " << t;
   EXPECT_GT(std::fabs(ref.force[3 * 200 - 15]), 0.0);  // the flow does push the grains
+  // the steps after the first changed no node: the 5-population halo once,
+  // bitwise the result of the full halo twice (grain 3 lies across the seam)
+  EXPECT_EQ(ref.full_halo_steps, 200);
+  EXPECT_EQ(cached.full_halo_steps, 1);
 }
 
 TEST(CouplingCache, JumpingBodyRebuildsItsNeighboursAndMatchesTheUncachedResult) {
@@ -126,6 +132,7 @@ TEST(CouplingCache, JumpingBodyRebuildsItsNeighboursAndMatchesTheUncachedResult)
     ASSERT_EQ(cached.rebuilt[t], expect) << "step " << t;
     ASSERT_EQ(cached.links[t], ref.links[t]) << "step " << t;
   }
+  EXPECT_EQ(cached.full_halo_steps, steps / period);  // the first step and the jumps
 }
 
 TEST(CouplingCache, SphereOrderChangingEveryStepChangesOnlyTheSummationOrder) {
