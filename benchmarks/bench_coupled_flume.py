@@ -2,7 +2,8 @@
 """Benchmark of the coupled LBM step on the paper's flume (Zhang et al. 2023, section 3.1).
 
 The paper flume (240 x 21 x 300 nodes at dx = 0.5 mm, periodic in x, Navier side walls, no-slip
-floor, free-slip lid, tilted gravity S = 0.05, TRT + LES + bulk viscosity as the shipped decks run)
+floor, free-slip lid, tilted gravity S = 0.05, TRT + LES + bulk viscosity, single precision, as the shipped
+decks run; --precision double for the other)
 with a packed bed of grains of the shipped library (multisphere_templates/) at rest on its floor.
 The bed is prepared once by a dry DEM run until it is at rest (about 5 minutes for 1000 grains on 2
 cores) and cached as a LIGGGHTS restart file; every configuration then reads it, adds fix lbm/fluid and
@@ -247,9 +248,9 @@ def main() -> None:
     ap.add_argument("--grid", nargs="+", choices=("x", "auto"), default=["x"],
                     help="processor grid: x = split along the flume (the decks' choice), auto = LIGGGHTS' default "
                          "(for 2 ranks a cut across the height: the bed on one rank)")
-    ap.add_argument("--precision", nargs="+", choices=("double", "single"), default=["double"],
-                    help="fix lbm/fluid's population precision (each with its own fluid-alone run); the shipped "
-                         "flume decks use the first")
+    ap.add_argument("--precision", nargs="+", choices=("double", "single"), default=["single"],
+                    help="fix lbm/fluid's population precision (each with its own fluid-alone run; default "
+                         "single, as the shipped flume decks)")
     args = ap.parse_args()
     exe = str(Path(args.exe).resolve())
     restart = prepare_bed(exe, args.cache_dir.resolve(), args.grains, args.prep_ranks)

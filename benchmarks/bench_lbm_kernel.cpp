@@ -4,7 +4,7 @@
 // bandwidth measurements giving the bandwidth-limit MLUPS. A measurement, not
 // a test: prints figures.
 //
-//   mpirun -np R bench_lbm_kernel [--cases periodic,flume,stream] [--repeats 5]
+//   mpirun -np R bench_lbm_kernel [--cases periodic,flume,flume_deck,blocked,stream] [--repeats 5]
 //                                 [--seconds 0.6] [--size 128]
 //                                 [--variants trt,trt_les,bgk,trt_les_bulk]
 //                                 [--precision double,single]
@@ -14,6 +14,9 @@
 //             (the set-up lbmpy is compared on).
 //   flume:    240 x 300 x 22, periodic x, Navier-slip y walls (b = 2),
 //             no-slip bottom, free-slip top, body force along x.
+//   flume_deck: 240 x 21 x 300, the paper flume decks' lattice (periodic x,
+//             Navier-slip y walls b = 0.5 on the 240 x 300 faces, no-slip
+//             bottom, free-slip top, body force along x).
 //   blocked:  the periodic box with its lower 90 % of z layers non-fluid
 //             (kWall; the kernel skips them): MLUPS of the fluid nodes.
 //   Variants (each on its own FluidSolver, all interleaved, see run_lbm):
@@ -369,7 +372,7 @@ int main(int argc, char **argv) {
   MPI_Init(&argc, &argv);
   MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
   MPI_Comm_size(MPI_COMM_WORLD, &g_size);
-  std::string cases = "periodic,flume,stream";
+  std::string cases = "periodic,flume,flume_deck,stream";
   int repeats = 5, size = 128;
   double seconds = 0.6;
   std::string variants = "trt,trt_les,bgk,trt_les_bulk";
@@ -392,7 +395,7 @@ int main(int argc, char **argv) {
     else {
       if (g_rank == 0)
         std::fprintf(stderr,
-                     "usage: bench_lbm_kernel [--cases periodic,flume,blocked,stream] "
+                     "usage: bench_lbm_kernel [--cases periodic,flume,flume_deck,blocked,stream] "
                      "[--variants trt,trt_les,bgk,bgk_les,trt_bulk,trt_les_bulk] [--precision double,single] "
                      "[--repeats R] [--seconds S] [--size N]\n");
       MPI_Finalize();
@@ -413,6 +416,17 @@ int main(int argc, char **argv) {
     CaseSpec c{"flume240x300x22", {240, 300, 22}, {true, false, false}, {}, {1e-6, 0, 0}};
     c.faces.face[2].type = c.faces.face[3].type = FaceType::kNavierSlip;
     c.faces.face[2].slip_length = c.faces.face[3].slip_length = 2.0;
+    c.faces.face[4].type = FaceType::kNoSlip;
+    c.faces.face[5].type = FaceType::kFreeSlip;
+    specs.push_back(c);
+  }
+  if (has(cases, "flume_deck")) {
+    // the paper flume decks' lattice and faces (inputs/flume/paper: 0.12 x
+    // 0.0105 x 0.15 m at dx 0.5 mm, slip length 0.25 mm = 0.5 dx): the Navier
+    // side walls are the 240 x 300 faces
+    CaseSpec c{"flume240x21x300", {240, 21, 300}, {true, false, false}, {}, {1e-6, 0, 0}};
+    c.faces.face[2].type = c.faces.face[3].type = FaceType::kNavierSlip;
+    c.faces.face[2].slip_length = c.faces.face[3].slip_length = 0.5;
     c.faces.face[4].type = FaceType::kNoSlip;
     c.faces.face[5].type = FaceType::kFreeSlip;
     specs.push_back(c);

@@ -19,6 +19,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_STORE = REPO / "docs" / "results" / "accuracy_map.json"
 DEFAULT_STABILITY = REPO / "docs" / "results" / "stability_map.json"
+DEFAULT_STABILITY_SINGLE = REPO / "docs" / "results" / "stability_map_single.json"
 DEFAULT_FIGURES = REPO / "docs" / "figures"
 DEFAULT_LIBRARY = REPO / "multisphere_templates"
 
@@ -120,7 +121,13 @@ def cmd_stability(args: argparse.Namespace) -> int:
     from lbmdem.accuracy import stability
 
     cases = stability.quick_cases() if args.quick else stability.full_cases()
-    results = stability.run_cases(cases, _exe(args), Path(args.workdir), Path(args.store), timeout=args.timeout)
+    try:
+        cases = stability.select(cases, args.cases, args.precision)
+    except ValueError as e:
+        print(f"lbmdem accuracy stability: {e}", file=sys.stderr)
+        return 2
+    store = args.store or str(DEFAULT_STABILITY if args.precision != "single" else DEFAULT_STABILITY_SINGLE)
+    results = stability.run_cases(cases, _exe(args), Path(args.workdir), Path(store), timeout=args.timeout)
     for line in stability.summary(results):
         print(line)
     return 0
@@ -236,7 +243,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     st = sub.add_parser("stability", help="stress tests: the last stable setting and the guard message")
     _common(st)
     st.add_argument("--quick", action="store_true")
-    st.add_argument("--store", default=str(DEFAULT_STABILITY))
+    st.add_argument("--cases", nargs="+", help="run only these cases (e.g. tau_half_cs0.17_bulk1); the store keeps "
+                                               "the others")
+    st.add_argument("--precision", choices=("double", "single"), default=None,
+                    help="population precision of every rung (default: the scenes' double); single writes "
+                         "docs/results/stability_map_single.json unless --store is given")
+    st.add_argument("--store", default=None, help="JSON store (default: docs/results/stability_map.json)")
     st.set_defaults(func=cmd_stability)
 
     c = sub.add_parser("claim", help="the paper's claim: dx0 + calibrated Sk against a finer grid")

@@ -117,10 +117,27 @@ def run_cases(cases: Sequence[Case], exe: Path, workdir: Path, store: Path, time
                         "last_stable": stable[-1]["value"] if stable else None,
                         "first_stopped": stopped[0]["value"] if stopped else None,
                         "guard_message": stopped[0]["stop_reason"] if stopped else None})
+    # merge: the cases run now replace their namesakes, the others stay (a subset run keeps the map whole)
+    old = json.loads(store.read_text()).get("cases", []) if store.exists() else []
+    names = {r["case"] for r in results}
+    merged = [r for r in old if r["case"] not in names] + results
     store.parent.mkdir(parents=True, exist_ok=True)
     store.write_text(json.dumps({"meta": {"cpu": cpu_model(), "isa": isa(), "doc": __doc__},
-                                 "cases": results}, indent=1) + "\n")
+                                 "cases": merged}, indent=1) + "\n")
     return results
+
+
+def select(cases: Sequence[Case], names: Sequence[str] | None = None, precision: str | None = None) -> list[Case]:
+    """The cases named (all when None), every rung in ``precision`` (as built when None)."""
+    if names:
+        unknown = set(names) - {c.name for c in cases}
+        if unknown:
+            raise ValueError(f"unknown stability case(s) {sorted(unknown)}; known: {[c.name for c in cases]}")
+    out = [Case(c.name, c.quantity, list(c.rungs)) for c in cases if not names or c.name in names]
+    if precision:
+        for c in out:
+            c.rungs = [Rung(r.value, r.scene, r.settings.with_(precision=precision)) for r in c.rungs]
+    return out
 
 
 def summary(results: Sequence[dict[str, Any]]) -> list[str]:

@@ -178,9 +178,10 @@ def _bulk_tau(args: argparse.Namespace, p: dict) -> float:
     return float(p.get("bulk_tau", 0.0) if v is None else v)
 
 
-def _precision(args: argparse.Namespace) -> str:
-    """--precision if given (absent in the pipeline's namespace), else fix lbm/fluid's default, double."""
-    return str(getattr(args, "precision", None) or "double")
+def _precision(args: argparse.Namespace, p: dict | None = None) -> str:
+    """--precision if given (absent in the pipeline's namespace), else the scale's (scales.py: single for the
+    flume), else fix lbm/fluid's default, double."""
+    return str(getattr(args, "precision", None) or (p or {}).get("precision", "double"))
 
 
 def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> Any:
@@ -290,7 +291,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
                        bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
-                       precision=_precision(args))
+                       precision=_precision(args, p))
         fl = _planned(args, "flume", fl, p["sphere_diameter"] if args.spheres else MEAN_D_O)
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
@@ -557,8 +558,8 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
                    help="bulk relaxation time of fix lbm/fluid (Dellar 2001; default the scale's 1.0, 0 = off); "
                         "damps the sound waves behind the contact instability of light grains (docs/coupling.md)")
     p.add_argument("--precision", choices=("double", "single"),
-                   help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
-                        "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
+                   help="population storage of fix lbm/fluid (default single for the flume: bed shear stress "
+                        "equal to double to 2e-5, the coupled step 1.2x faster; docs/accuracy_map.md)")
     _target_error(p)
     p.set_defaults(func=cmd_flume)
 

@@ -21,6 +21,9 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
         "flume": {"n_grains": 1000, "L": 0.12, "W": 10.5e-3, "H": 0.15, "dx": 0.5e-3, "sim_time": 40.0,
                   "t_average_from": 10.0, "max_uses": 2, "sk": 0.70, "slopes": (0.03, 0.035, 0.04, 0.045, 0.05, 0.06),
                   "u_max": 0.5, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "mass_conserving": True,
+                  # single-precision populations: bed shear stress and velocity equal to double to 2e-5 from
+                  # tau 0.523 to 0.5008, the same stability limits (docs/accuracy_map.md, "Precision")
+                  "precision": "single",
                   "sphere_diameter": 4.0e-3,
                   "sphere_rho": 2500.0},
     },
@@ -38,6 +41,7 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
         "flume": {"n_grains": 120, "L": 0.042, "W": 10.5e-3, "H": 0.06, "dx": 0.5e-3, "sim_time": 2.0,
                   "t_average_from": 1.0, "max_uses": 2, "sk": 0.70, "slopes": (0.06, 0.08, 0.10),
                   "u_max": 1.0, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "mass_conserving": True,
+                  "precision": "single",
                   "sphere_diameter": 4.0e-3,
                   "sphere_rho": 2500.0},
     },
