@@ -140,8 +140,11 @@ def cmd_claim(args: argparse.Namespace) -> int:
         kw = dict(n_cal=2, n_test=1, refine=1.5, sk_ladder=(0.0, 0.7, 1.0), dx0=1.0e-3, long=False)
     else:
         kw = dict(n_cal=args.n_cal, n_test=args.n_test, refine=args.refine, sk_ladder=tuple(args.sk), dx0=args.dx0)
+    from lbmdem.accuracy.settings import Settings
+
+    base = Settings(mach=0.1, cs=0.1, bulk_tau=1.0, precision=args.precision)
     v = claim.run_claim(Path(args.library), _exe(args), Path(args.workdir), Path(args.store),
-                        ranks_fine=args.ranks_fine, timeout=args.timeout, jobs=args.jobs, **kw)
+                        ranks_fine=args.ranks_fine, timeout=args.timeout, jobs=args.jobs, base=base, **kw)
     print(f"Sk calibrated on {', '.join(v['calibration_grains'])}: {v['sk_calibrated']:.3f} +/- {v['sk_stderr']:.3f}")
     for g, e in v["test_errors"].items():
         print(f"  test grain {g}: dx0 at Sk {v['sk_calibrated']:.3f} vs dx0/{v['refine']:g}: {100 * e:+.2f} %")
@@ -260,6 +263,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--n-test", type=int, default=3)
     c.add_argument("--sk", type=float, nargs="+", default=[0.0, 0.35, 0.7, 1.0], help="Sk ladder on dx0")
     c.add_argument("--ranks-fine", type=int, default=1, help="MPI ranks of the reference runs")
+    c.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="population precision of every run (single: about 1.5x cheaper, settling equal to double "
+                        "to 1e-4 in the map)")
     c.add_argument("--jobs", type=int, default=1, help="coarse runs at a time")
     c.add_argument("--store", default=str(REPO / "docs" / "results" / "sk_claim.json"))
     c.set_defaults(func=cmd_claim)
