@@ -492,9 +492,29 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           if (!next) break;
           x = static_cast<int>(static_cast<const std::uint8_t *>(next) - t);
         }
+        // A run goes on through particle cells (kSolid) up to the next
+        // fluid node: in a bed the pores cut the rows into runs of a few
+        // nodes, which the vector loops would do in their scalar tails. The
+        // particle cells' collisions are wasted work and their stores land
+        // only in slots no fluid node reads before they are rewritten: the
+        // cell's own slots (even steps) and its neighbours' slots towards it
+        // (odd steps), which for a fluid neighbour are the pull slots the
+        // particle links write every step (coupling_core.h; every owned fluid
+        // node next to a particle cell has that link). kWall cells (behind box
+        // faces or blocked regions, no links) end a run. Single precision
+        // only: on the paper flume's bed the kernel went 17.6/14.4/20.8 ->
+        // 12.2/10.7/15.2 ms (3 interleaved runs); in double, where the extra
+        // cells' traffic costs as much as the tails, 24.5/22.0/24.0 ->
+        // 26.0/20.8/25.9 ms.
+        constexpr bool kThroughParticles = std::is_same_v<T, float>;
         int e = x + 1;
         const int emax = (nx - x > kChunk) ? x + kChunk : nx;
-        while (e < emax && t[e] == kFluid) ++e;
+        if constexpr (kThroughParticles) {
+          while (e < emax && (t[e] == kFluid || t[e] == kSolid)) ++e;
+          while (t[e - 1] != kFluid) --e;
+        } else {
+          while (e < emax && t[e] == kFluid) ++e;
+        }
         const int n = e - x;
         const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(base) + x;
         for (int i = 0; i < kQ; ++i) {
@@ -533,7 +553,9 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           const R *__restrict ux = b.ux;
           const R *__restrict uy = b.uy;
           const R *__restrict uz = b.uz;
+          const std::uint8_t *__restrict tt = t + x;
           for (int j = 0; j < n; ++j) {
+            if (tt[j] != kFluid) continue;  // a particle cell inside the run
             const double r = 1.0 + static_cast<double>(dr[j]);
             const double vx = ux[j], vy = uy[j], vz = uz[j];
             lm[j] += static_cast<double>(dr[j]);
@@ -544,7 +566,7 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
             const double m = lu[j];
             lu[j] = u2 > m ? u2 : m;
           }
-          lanes.nodes += n;
+          for (int j = 0; j < n; ++j) lanes.nodes += tt[j] == kFluid;
         }
         x = e;
       }

@@ -211,6 +211,30 @@ def test_claim_calibrates_sk_on_some_grains_and_tests_it_on_the_others(monkeypat
     assert json.loads((tmp_path / "claim.json").read_text())["verdict"]["sk_calibrated"] == v["sk_calibrated"]
 
 
+def test_claim_says_so_when_no_admissible_sk_reaches_the_fine_grid(monkeypatch, tmp_path: Path) -> None:
+    """The coarse grid already 6 % fast at Sk 0 and faster with every Sk (u = u_ref (1.06 + 0.1 Sk)): the
+    ratio 1 lies at Sk = -0.6, outside Sk >= 0; the verdict says so, the test grains run at Sk 0 (the
+    ladder's runs, no new ones) and the claim is not met."""
+    calls: list[float] = []
+
+    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0):
+        dx = scene.diameter / s.d_dx
+        fine = dx < claim.DX0 * 0.99
+        calls.append(s.shrink)
+        u = 0.25 if fine else 0.25 * (1.06 + 0.1 * s.shrink)
+        return {"stable": True, "observables": {"u_terminal": u}, "settings": s.as_dict(),
+                "cost": {"core_s": 16.0 if fine else 1.0}, "stop_reason": None}
+
+    monkeypatch.setattr(sweep, "run_one", fake_run)
+    ladder = (0.0, 0.35, 0.7, 1.0)
+    v = claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, tmp_path / "claim.json",
+                        n_cal=2, n_test=2, sk_ladder=ladder, progress=lambda line: None)
+    assert v["sk_in_ladder"] is False and v["sk_needed"] == pytest.approx(-0.6, abs=1e-9)
+    assert v["sk_calibrated"] == 0.0 and not v["meets_claim"]
+    assert v["max_abs_test_error"] == pytest.approx(0.06)
+    assert len(calls) == 4 * len(ladder) + 4  # the ladder on every grain and the fine runs, nothing more
+
+
 def test_experiment_decks_take_their_knobs_from_the_map(quick_map, tmp_path: Path) -> None:
     tmp, records = quick_map
     # the glass-sphere flume (d/dx 8): the bed scene's cheapest run within 50 % at the nearest measured level

@@ -8,6 +8,10 @@ by name, then alternately calibration / test). Each grain settles once on the fi
 dx0 at every Sk of the ladder. Sk is calibrated on the calibration grains (mean of u(dx0, Sk)/u_ref = 1, PCHIP +
 Brent, lbmdem.analysis.calibration), then the test grains run on dx0 at that Sk: their error against their own
 fine-grid reference and the measured cost ratio are the check (target: within 3 % at >= 16x less cost).
+When no Sk of the ladder brings the calibration grains to their references (the coarse grid already settles
+faster than the fine one at Sk 0, and shrinking only speeds it up), the verdict records the Sk a linear
+extrapolation would need (``sk_needed``, ``sk_in_ladder`` false), the test grains are judged at the nearest
+admissible Sk and the claim is not met.
 """
 
 from __future__ import annotations
@@ -41,6 +45,24 @@ def pick_grains(library: Path, n: int) -> list[str]:
     return sorted(diam[int(i)][0] for i in order[:n])
 
 
+def sk_for_ratio_one(sk_ladder: Sequence[float], ratio: np.ndarray) -> tuple[float, float, bool]:
+    """Sk at which the calibration grains' mean velocity ratio (coarse / fine, rows = Sk) is 1, its bootstrap
+    standard error and whether the ladder brackets it. Not bracketed: the linear extrapolation through the two
+    ladder points whose mean ratio is nearest to 1 (NaN error); it may be negative, which fix lbm/couple does
+    not allow (Sk >= 0: the fluid radius is never larger than the DEM radius)."""
+    from lbmdem.analysis.calibration import calibrate_sk_table
+
+    try:
+        calib = calibrate_sk_table(list(sk_ladder), ratio, 1.0)
+        return float(calib.sk), float(calib.stderr), True
+    except ValueError:
+        s = np.asarray(sk_ladder, float)
+        m = np.nanmean(np.atleast_2d(ratio), axis=1)
+        a, b = np.argsort(np.abs(m - 1.0), kind="stable")[:2]
+        slope = (m[b] - m[a]) / (s[b] - s[a])
+        return float(s[a] + (1.0 - m[a]) / slope) if slope != 0 else float("nan"), float("nan"), False
+
+
 def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int = 3, n_test: int = 3,
               refine: float = 2.0, sk_ladder: Sequence[float] = (0.0, 0.35, 0.7, 1.0), ranks_fine: int = 1,
               dx0: float = DX0, base: Settings | None = None, timeout: float = 7200.0, jobs: int = 1,
@@ -48,8 +70,6 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
               progress: Callable[[str], None] = print) -> dict[str, Any]:
     """Run (or reuse from ``store``) every run of the check and write the verdict into ``store``. long: the
     grain_long scene's 0.5 s runs averaged over the grain's wobble (False: the 0.25 s grain scene)."""
-    from lbmdem.analysis.calibration import calibrate_sk_table
-
     base = base or Settings(mach=0.1, cs=0.1, bulk_tau=1.0)
     names = pick_grains(library, n_cal + n_test)
     cal, test = names[0::2][:n_cal], names[1::2][:n_test]
@@ -85,8 +105,10 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
         return float(r["observables"]["u_terminal"]) if r["stable"] else float("nan")
 
     ratio = np.array([[u(coarse[(g, sk)]) / u(fine[g]) for g in cal] for sk in sk_ladder])
-    calib = calibrate_sk_table(list(sk_ladder), ratio, 1.0)
-    sk_cal = round(calib.sk, 3)
+    sk_needed, sk_stderr, bracketed = sk_for_ratio_one(list(sk_ladder), ratio)
+    # Sk >= 0 (fix lbm/couple): when no Sk of the ladder reaches the fine grid's velocity the test grains run
+    # at the admissible Sk nearest to the extrapolated one (a ladder end: those runs exist already)
+    sk_cal = round(sk_needed, 3) if bracketed else float(min(sk_ladder, key=lambda v: abs(v - sk_needed)))
     tested = {g: get(g, dx0, sk_cal, 1) for g in test}
     errors = {g: u(tested[g]) / u(fine[g]) - 1.0 for g in test}
     cost_fine = float(np.mean([fine[g]["cost"]["core_s"] for g in test]))
@@ -95,10 +117,12 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
     verdict = {
         "dx0": dx0, "refine": refine, "calibration_grains": cal, "test_grains": test,
         "sk_ladder": list(sk_ladder), "ratio_to_reference": ratio.tolist(), "sk_calibrated": sk_cal,
-        "sk_stderr": calib.stderr, "test_errors": errors, "max_abs_test_error": max(abs(e) for e in errors.values()),
+        "sk_in_ladder": bracketed, "sk_needed": sk_needed,
+        "sk_stderr": sk_stderr, "test_errors": errors, "max_abs_test_error": max(abs(e) for e in errors.values()),
         "sk0_errors": sk0, "core_s_fine": cost_fine, "core_s_coarse": cost_coarse,
         "cost_ratio": cost_fine / cost_coarse,
-        "meets_claim": bool(max(abs(e) for e in errors.values()) <= 0.03 and cost_fine / cost_coarse >= 16.0),
+        "meets_claim": bool(bracketed and max(abs(e) for e in errors.values()) <= 0.03
+                            and cost_fine / cost_coarse >= 16.0),
         "cpu": cpu_model(), "isa": isa(),
     }
     store.write_text(json.dumps({"verdict": verdict, "runs": runs}, indent=1) + "\n")
