@@ -145,7 +145,12 @@ def cmd_claim(args: argparse.Namespace) -> int:
     base = Settings(mach=0.1, cs=0.1, bulk_tau=1.0, precision=args.precision)
     v = claim.run_claim(Path(args.library), _exe(args), Path(args.workdir), Path(args.store),
                         ranks_fine=args.ranks_fine, timeout=args.timeout, jobs=args.jobs, base=base, **kw)
-    print(f"Sk calibrated on {', '.join(v['calibration_grains'])}: {v['sk_calibrated']:.3f} +/- {v['sk_stderr']:.3f}")
+    if v["sk_in_ladder"]:
+        print(f"Sk calibrated on {', '.join(v['calibration_grains'])}: {v['sk_calibrated']:.3f} "
+              f"+/- {v['sk_stderr']:.3f}")
+    else:
+        print(f"no Sk of the ladder {v['sk_ladder']} brings {', '.join(v['calibration_grains'])} to the fine grid: "
+              f"it would need Sk = {v['sk_needed']:.3f} (fix lbm/couple: Sk >= 0); tested at Sk {v['sk_calibrated']:g}")
     for g, e in v["test_errors"].items():
         print(f"  test grain {g}: dx0 at Sk {v['sk_calibrated']:.3f} vs dx0/{v['refine']:g}: {100 * e:+.2f} %")
     print(f"cost: {v['core_s_fine']:.0f} core-s (fine) vs {v['core_s_coarse']:.0f} (dx0), ratio {v['cost_ratio']:.1f}; "
