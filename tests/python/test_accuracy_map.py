@@ -271,3 +271,38 @@ def test_settling_decks_keep_les_when_the_map_measured_at_a_higher_tau(tmp_path:
     assert rc == 0
     text = next((tmp_path / "decks").rglob("in.settling")).read_text()
     assert "ma 0.2" in text and "Cs 0.1" in text and "bulk_viscosity" in text
+
+
+def test_flume_decks_default_to_single_precision_and_take_an_explicit_one(tmp_path: Path) -> None:
+    """scales.py: the flume decks store single-precision populations (the bed's stability ladders in single
+    equal double, docs/accuracy_map.md "Precision"); --precision double writes fix lbm/fluid's default."""
+    for extra, expect in (([], True), (["--precision", "double"], False)):
+        out = tmp_path / ("default" if not extra else "double")
+        rc = lbmdem_main(["experiments", "flume", "--spheres", "--scale", "quick", "--slope", "0.08", "--out",
+                          str(out)] + extra)
+        assert rc == 0
+        assert ("precision single" in next(out.rglob("in.flume")).read_text()) == expect
+
+
+def test_stability_subset_in_single_precision_keeps_the_other_cases(monkeypatch, tmp_path: Path) -> None:
+    """--cases runs only the named ladders, --precision sets every rung's precision, and the store keeps the
+    cases it did not run; an unknown name is an error naming the known ones."""
+    from lbmdem.accuracy import stability
+
+    seen: list[str] = []
+
+    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0):
+        seen.append(s.precision)
+        return {"tau": 0.51, "stable": True, "stop_reason": None, "nan_in_output": False, "observables": {},
+                "cost": {"wall_s": 0.0}}
+
+    monkeypatch.setattr(sweep, "run_one", fake_run)
+    store = tmp_path / "stab.json"
+    store.write_text(json.dumps({"meta": {}, "cases": [{"case": "old_case", "rungs": []}]}))
+    cases = stability.select(stability.full_cases(), ["mach"], "single")
+    assert [c.name for c in cases] == ["mach"] and all(r.settings.precision == "single" for r in cases[0].rungs)
+    stability.run_cases(cases, Path("/bin/true"), tmp_path, store, progress=lambda line: None)
+    assert seen == ["single"] * len(cases[0].rungs)
+    assert {c["case"] for c in json.loads(store.read_text())["cases"]} == {"old_case", "mach"}
+    with pytest.raises(ValueError, match="known"):
+        stability.select(stability.full_cases(), ["no_such_case"])
