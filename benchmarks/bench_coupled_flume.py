@@ -269,14 +269,17 @@ def main() -> None:
     phases = ["kernel", "halo", "walls", "geometry", "links", "after", "checks"]
     print(f"{'ranks':>5} {'Sk':>4} {'tol':>5} {'links':>8} {'step ms':>8} {'fluid':>6} {'ratio':>6} {'DEM':>6} "
           + " ".join(f"{p:>8}" for p in phases) + f" {'flag':>6} {'refill':>6} {'search':>6} {'rebuilt':>7}")
+    dem_runs: dict[tuple[int, str], tuple[dict[str, float], float, float]] = {}
     for ranks, grid, prec in ((r, g, pr) for r in args.ranks for g in (args.grid if r > 1 else ["x"])
                               for pr in args.precision):
         pt = "" if prec == "double" else "_single"
         fl, fl_loop, _ = run_case(exe, work, f"fluid_np{ranks}{grid}{pt}",
                                   case_deck(None, ranks, True, None, 0, args.warmup, n, args.u0, grid, prec), ranks)
         fluid_ms = 1e3 * fl_loop / n
-        dem, dem_loop, _ = run_case(exe, work, f"dem_np{ranks}{grid}",
-                                    case_deck(restart, ranks, False, None, 0, args.warmup, n, args.u0, grid), ranks)
+        if (ranks, grid) not in dem_runs:  # the DEM alone has no fluid: once per rank count and grid
+            dem_runs[(ranks, grid)] = run_case(exe, work, f"dem_np{ranks}{grid}", case_deck(
+                restart, ranks, False, None, 0, args.warmup, n, args.u0, grid), ranks)
+        dem, dem_loop, _ = dem_runs[(ranks, grid)]
         dem_ms = 1e3 * dem_loop / n
         nodes = 240 * 21 * 300
         print(f"{ranks:>5} grid {grid} {prec}: fluid alone {fluid_ms:8.2f} ms/step ({nodes / (fluid_ms * 1e3):.1f} MLUPS), "

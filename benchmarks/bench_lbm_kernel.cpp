@@ -412,25 +412,21 @@ int main(int argc, char **argv) {
     CaseSpec c{"blocked" + std::to_string(size) + "_90pct", {size, size, size}, {true, true, true}, {}, {0, 0, 0}, 0.9};
     specs.push_back(c);
   }
-  if (has(cases, "flume")) {
-    CaseSpec c{"flume240x300x22", {240, 300, 22}, {true, false, false}, {}, {1e-6, 0, 0}};
+  // periodic x, Navier-slip y walls (slip length in dx), no-slip bottom,
+  // free-slip top, body force along x
+  auto flume = [](const std::string &name, int nx, int ny, int nz, double slip) {
+    CaseSpec c{name, {nx, ny, nz}, {true, false, false}, {}, {1e-6, 0, 0}};
     c.faces.face[2].type = c.faces.face[3].type = FaceType::kNavierSlip;
-    c.faces.face[2].slip_length = c.faces.face[3].slip_length = 2.0;
+    c.faces.face[2].slip_length = c.faces.face[3].slip_length = slip;
     c.faces.face[4].type = FaceType::kNoSlip;
     c.faces.face[5].type = FaceType::kFreeSlip;
-    specs.push_back(c);
-  }
-  if (has(cases, "flume_deck")) {
-    // the paper flume decks' lattice and faces (inputs/flume/paper: 0.12 x
-    // 0.0105 x 0.15 m at dx 0.5 mm, slip length 0.25 mm = 0.5 dx): the Navier
-    // side walls are the 240 x 300 faces
-    CaseSpec c{"flume240x21x300", {240, 21, 300}, {true, false, false}, {}, {1e-6, 0, 0}};
-    c.faces.face[2].type = c.faces.face[3].type = FaceType::kNavierSlip;
-    c.faces.face[2].slip_length = c.faces.face[3].slip_length = 0.5;
-    c.faces.face[4].type = FaceType::kNoSlip;
-    c.faces.face[5].type = FaceType::kFreeSlip;
-    specs.push_back(c);
-  }
+    return c;
+  };
+  if (has(cases, "flume")) specs.push_back(flume("flume240x300x22", 240, 300, 22, 2.0));
+  // the paper flume decks' lattice and faces (inputs/flume/paper: 0.12 x
+  // 0.0105 x 0.15 m at dx 0.5 mm, slip length 0.25 mm = 0.5 dx): the Navier
+  // side walls are the 240 x 300 faces
+  if (has(cases, "flume_deck")) specs.push_back(flume("flume240x21x300", 240, 21, 300, 0.5));
   // The step FluidSolver runs for the pure fluid (5-population halo where it
   // suffices, lbm_halo.h); each variant in every precision of --precision.
   const std::vector<Variant> all_variants = {

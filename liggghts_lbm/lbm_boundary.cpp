@@ -188,30 +188,6 @@ inline void chunk_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_
   }
 }
 
-// One node: the same arithmetic in scalars (the rest of a row).
-template <class T>
-inline void node_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t c, const double *force, double &rho,
-                          double &ux, double &uy, double &uz) {
-  double r = 0.0, jx = 0.0, jy = 0.0, jz = 0.0;
-  for (int i = 0; i < kQ; ++i) {
-    const double fi = static_cast<double>(A[post[i] + c]) + kWeight[i];
-    r += fi;
-    jx += kCx[i] * fi;
-    jy += kCy[i] * fi;
-    jz += kCz[i] * fi;
-  }
-  if (force) {
-    jx -= 0.5 * force[0];
-    jy -= 0.5 * force[1];
-    jz -= 0.5 * force[2];
-  }
-  const double inv = 1.0 / r;
-  rho = r;
-  ux = jx * inv;
-  uy = jy * inv;
-  uz = jz * inv;
-}
-
 // Interior of a wall face (nodes whose links cross face f only), row-wise on
 // the typed array: bounce-back (kNoSlip), specular reflection (kFreeSlip:
 // f_i(x) = f*_j(x_s), x_s = x - c_i with the normal component reset; bounce-
@@ -281,7 +257,11 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
             int x = 0;
             for (; x + kMomentChunk <= m; x += kMomentChunk)
               chunk_velocity<kMomentChunk>(A, post, base + x, force, r + x, j[0] + x, j[1] + x, j[2] + x);
-            for (; x < m; ++x) node_velocity(A, post, base + x, force, r[x], j[0][x], j[1][x], j[2][x]);
+            for (; x < m; ++x) {  // the rest of the row
+              double u[3];
+              lat.moments(static_cast<std::size_t>(base + x), force, r[x], u);
+              for (int e = 0; e < 3; ++e) j[e][x] = u[e];
+            }
           };
           row_moments(cb, r1, j1);
           if (navier) row_moments(cb + to2, r2, j2);

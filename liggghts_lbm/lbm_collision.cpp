@@ -556,6 +556,7 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
           const std::uint8_t *__restrict tt = t + x;
           for (int j = 0; j < n; ++j) {
             if (tt[j] != kFluid) continue;  // a particle cell inside the run
+            ++lanes.nodes;
             const double r = 1.0 + static_cast<double>(dr[j]);
             const double vx = ux[j], vy = uy[j], vz = uz[j];
             lm[j] += static_cast<double>(dr[j]);
@@ -566,7 +567,6 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
             const double m = lu[j];
             lu[j] = u2 > m ? u2 : m;
           }
-          for (int j = 0; j < n; ++j) lanes.nodes += tt[j] == kFluid;
         }
         x = e;
       }
