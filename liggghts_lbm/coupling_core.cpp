@@ -563,26 +563,35 @@ void ParticleCoupling::links(FluidContext &ctx) {
         prefetch_read(type + row + static_cast<std::ptrdiff_t>(x1));
       }
   };
-  std::size_t next_dirty = 0;
-  long long nlinks = 0;
-  double geometry_seconds = 0.0;
-  const int nc = static_cast<int>(cache_.size());
-  for (int b = 0; b < nc; ++b) {
-    BodyCache &bc = cache_[b];
-    if (bc.dirty) {
-      while (next_dirty < dirty_.size() && dirty_[next_dirty] <= b) ++next_dirty;
-      if (next_dirty < dirty_.size()) prefetch_types(dirty_[next_dirty]);
-      const auto tg0 = Clock::now();
-      link_geometry(ctx, b, nbr);
-      geometry_seconds += seconds_since(tg0);
-      bc.built = true;
-    }
-    if (bc.links.empty()) continue;
-    link_populations(ctx, b, nbr);
-    nlinks += static_cast<long long>(bc.links.size());
+  // The link search reads node types and owners only, never populations, so
+  // every rebuilt body is linked before the population pass.
+  const auto tg0 = Clock::now();
+  for (std::size_t k = 0; k < dirty_.size(); ++k) {
+    if (k + 1 < dirty_.size()) prefetch_types(dirty_[k + 1]);
+    const int b = dirty_[k];
+    link_geometry(ctx, b, nbr);
+    cache_[b].built = true;
   }
-  timing_.link_geometry += geometry_seconds;
+  timing_.link_geometry += seconds_since(tg0);
+  long long nlinks = 0;
+  for (const BodyCache &bc : cache_) nlinks += static_cast<long long>(bc.links.size());
+  link_populations(ctx, nbr);
   stats_.links += nlinks;
+}
+
+// Orders a body's links by direction (stable: within a direction they keep
+// the order of the search), so that the population pass runs over runs of
+// one direction, whose slot offsets and lattice constants are fixed.
+void ParticleCoupling::order_links_by_direction(BodyCache &bc) {
+  std::uint32_t *start = bc.dir_start;
+  std::fill(start, start + kQ + 1, 0u);
+  for (const LinkCache &r : bc.links) ++start[r.i + 1];
+  for (int i = 0; i < kQ; ++i) start[i + 1] += start[i];
+  std::uint32_t fill[kQ];
+  std::copy(start, start + kQ, fill);
+  std::vector<LinkCache> sorted(bc.links.size());
+  for (const LinkCache &r : bc.links) sorted[fill[r.i]++] = r;
+  bc.links.swap(sorted);
 }
 
 // Links of body b (rebuilt this step): every link from an owned fluid node to
@@ -697,6 +706,7 @@ void ParticleCoupling::link_geometry(FluidContext &ctx, int b, const std::ptrdif
       }
     }
   }
+  order_links_by_direction(bc);
 }
 
 namespace {
@@ -710,14 +720,15 @@ struct LinkSlots {
   T *a;
   std::size_t n;                // cells per direction
   const std::ptrdiff_t *nbr;    // neighbour offsets
-  std::size_t post(int j, std::size_t c) const {
-    return P == 0 ? static_cast<std::size_t>(j) * n + c + nbr[j] : static_cast<std::size_t>(kOpposite[j]) * n + c;
+  // slot of cell c = the offset + c
+  std::ptrdiff_t post_offset(int j) const {
+    return P == 0 ? static_cast<std::ptrdiff_t>(j * n) + nbr[j] : static_cast<std::ptrdiff_t>(kOpposite[j] * n);
   }
-  std::size_t pull(int i, std::size_t c) const {
-    return P == 0 ? static_cast<std::size_t>(i) * n + c
-                  : static_cast<std::size_t>(kOpposite[i]) * n + c - nbr[i];
+  std::ptrdiff_t pull_offset(int i) const {
+    return P == 0 ? static_cast<std::ptrdiff_t>(i * n) : static_cast<std::ptrdiff_t>(kOpposite[i] * n) - nbr[i];
   }
-  double get_post(int j, std::size_t c) const { return static_cast<double>(a[post(j, c)]) + kWeight[j]; }
+  std::size_t post(int j, std::size_t c) const { return static_cast<std::size_t>(post_offset(j) + static_cast<std::ptrdiff_t>(c)); }
+  std::size_t pull(int i, std::size_t c) const { return static_cast<std::size_t>(pull_offset(i) + static_cast<std::ptrdiff_t>(c)); }
 };
 
 struct LinkPassParams {
@@ -725,13 +736,19 @@ struct LinkPassParams {
   bool gi, mass_fix;
 };
 
-template <class T, int P>
-long long link_pass(const LinkSlots<T, P> &sl, const std::vector<LinkCache> &links, const Body &bd,
-                    const LinkPassParams &pp, double F[3], double Tq[3]) {
+// The population pass over runs of links of one body and one direction
+// (ParticleCoupling::links()): along a run the slot offsets and the lattice
+// constants are fixed, so a link costs its record, three populations and the
+// arithmetic. Each body's force and torque sum its links in their stored
+// order.
+template <class T, int P, class Chunk>
+long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
+                    const LinkCache *const *body_links, const Body *bodies, const LinkPassParams &pp, double *force,
+                    double *torque) {
   long long fallbacks = 0;
-  const std::size_t count = links.size();
-  // the populations of a link are scattered: fetch them a few links ahead
-  constexpr std::size_t kAhead = 12;
+  // The populations of a link are scattered: fetch them kAhead links ahead
+  // (without: 2.1x slower; 6, 12 and 24 ahead within 10 %).
+  constexpr std::uint32_t kAhead = 12;
   auto prefetch = [&](const LinkCache &r) {
     const int i = r.i, ib = kOpposite[i];
     prefetch_read(sl.a + sl.post(ib, r.cf));
@@ -739,82 +756,124 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<LinkCache> &lin
     prefetch_read(sl.a + (r.q < 0.5 ? sl.post(ib, r.cf + sl.nbr[i]) : sl.post(i, r.cf)));
     if (pp.mass_fix) prefetch_write(sl.a + sl.pull(0, r.cf));
   };
-  for (std::size_t l = 0; l < std::min(kAhead, count); ++l) prefetch(links[l]);
-  for (std::size_t l = 0; l < count; ++l) {
-    if (l + kAhead < count) prefetch(links[l + kAhead]);
-    const LinkCache &r = links[l];
-    const int i = r.i, ib = kOpposite[i];
-    const double r0 = r.r[0], r1 = r.r[1], r2 = r.r[2];
-    double uw[3];
-    rigid_velocity_at_arm(bd, r.r, uw);
-    const double cu = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
-    const double mw = 6.0 * kWeight[i] * pp.rw * cu;
-    const std::size_t cf = r.cf;
-    const double q = r.q;
-    const double fout = sl.get_post(ib, cf);
-    double val;
-    if (q < 0.5) {
-      if (r.second) {
-        // post slot of ib at a ghost cff: cff + c_ib = cf, in the block in both phases
-        val = 2.0 * q * fout + (1.0 - 2.0 * q) * sl.get_post(ib, cf + sl.nbr[i]) + mw;
-      } else {
-        val = fout + mw;
-        ++fallbacks;
+  const std::size_t nch = chunks.size();
+  if (nch) {
+    const Chunk &c0 = chunks[0];
+    for (std::uint32_t l = c0.begin; l < std::min(c0.end, c0.begin + kAhead); ++l) prefetch(body_links[c0.body][l]);
+  }
+  T *const a = sl.a;
+  for (std::size_t c = 0; c < nch; ++c) {
+    const Chunk &ch = chunks[c];
+    const int b = ch.body, i = ch.i, ib = kOpposite[i];
+    const LinkCache *links = body_links[b];
+    const Body &bd = bodies[b];
+    const double cx = kCx[i], cy = kCy[i], cz = kCz[i];
+    const double wi = kWeight[i], wib = kWeight[ib];
+    const double mw_per_cu = 6.0 * kWeight[i] * pp.rw;
+    const double rest_ref = 2.0 * kWeight[i] * pp.rw;
+    // slots as offsets from cf (LinkSlots::post / pull with i fixed)
+    const std::ptrdiff_t post_ib = sl.post_offset(ib), post_ib2 = post_ib + sl.nbr[i];
+    const std::ptrdiff_t post_i = sl.post_offset(i), pull_i = sl.pull_offset(i), pull_0 = sl.pull_offset(0);
+    const Chunk *next = c + 1 < nch ? &chunks[c + 1] : nullptr;
+    double F[3] = {force[3 * b], force[3 * b + 1], force[3 * b + 2]};
+    double Tq[3] = {torque[3 * b], torque[3 * b + 1], torque[3 * b + 2]};
+    for (std::uint32_t l = ch.begin; l < ch.end; ++l) {
+      if (l + kAhead < ch.end) {
+        const LinkCache &rp = links[l + kAhead];
+        const std::ptrdiff_t cp = static_cast<std::ptrdiff_t>(rp.cf);
+        prefetch_read(a + post_ib + cp);
+        prefetch_write(a + pull_i + cp);
+        prefetch_read(a + (rp.q < 0.5 ? post_ib2 : post_i) + cp);
+        if (pp.mass_fix) prefetch_write(a + pull_0 + cp);
+      } else if (next) {
+        const std::uint32_t k = next->begin + (l + kAhead - ch.end);
+        if (k < next->end) prefetch(body_links[next->body][k]);
       }
-    } else {
-      const double inv = 0.5 / q;
-      val = inv * fout + (1.0 - inv) * sl.get_post(i, cf) + inv * mw;
+      const LinkCache &r = links[l];
+      const std::ptrdiff_t cf = static_cast<std::ptrdiff_t>(r.cf);
+      const double r0 = r.r[0], r1 = r.r[1], r2 = r.r[2];
+      double uw[3];
+      rigid_velocity_at_arm(bd, r.r, uw);
+      const double cu = cx * uw[0] + cy * uw[1] + cz * uw[2];
+      const double mw = mw_per_cu * cu;
+      const double q = r.q;
+      const double fout = static_cast<double>(a[post_ib + cf]) + wib;
+      double val;
+      if (q < 0.5) {
+        if (r.second) {
+          // post slot of ib at a ghost cff: cff + c_ib = cf, in the block in both phases
+          val = 2.0 * q * fout + (1.0 - 2.0 * q) * (static_cast<double>(a[post_ib2 + cf]) + wib) + mw;
+        } else {
+          val = fout + mw;
+          ++fallbacks;
+        }
+      } else {
+        const double inv = 0.5 / q;
+        val = inv * fout + (1.0 - inv) * (static_cast<double>(a[post_i + cf]) + wi) + inv * mw;
+      }
+      a[pull_i + cf] = static_cast<T>(val - wi);
+      // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
+      if (pp.mass_fix) {
+        T &rest = a[pull_0 + cf];
+        rest = static_cast<T>(static_cast<double>(rest) + -(val - fout - mw));
+      }
+      // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
+      // with the reference state w_i rho0 taken out of both populations: this
+      // removes the constant pressure rho0 cs^2, which sums to zero over a closed
+      // surface but pushes a body into a wall or a neighbour it touches (there
+      // part of its surface has no fluid links); the Galilean term is unchanged.
+      const double sum = fout + val - rest_ref;
+      double fl[3] = {-cx * sum, -cy * sum, -cz * sum};
+      if (pp.gi) {
+        const double dif = fout - val;
+        fl[0] -= uw[0] * dif;
+        fl[1] -= uw[1] * dif;
+        fl[2] -= uw[2] * dif;
+      }
+      F[0] += fl[0];
+      F[1] += fl[1];
+      F[2] += fl[2];
+      Tq[0] += r1 * fl[2] - r2 * fl[1];
+      Tq[1] += r2 * fl[0] - r0 * fl[2];
+      Tq[2] += r0 * fl[1] - r1 * fl[0];
     }
-    sl.a[sl.pull(i, cf)] = static_cast<T>(val - kWeight[i]);
-    // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
-    if (pp.mass_fix) {
-      T &rest = sl.a[sl.pull(0, cf)];
-      rest = static_cast<T>(static_cast<double>(rest) + -(val - fout - mw));
+    for (int d = 0; d < 3; ++d) {
+      force[3 * b + d] = F[d];
+      torque[3 * b + d] = Tq[d];
     }
-    // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
-    // with the reference state w_i rho0 taken out of both populations: this
-    // removes the constant pressure rho0 cs^2, which sums to zero over a closed
-    // surface but pushes a body into a wall or a neighbour it touches (there
-    // part of its surface has no fluid links); the Galilean term is unchanged.
-    const double sum = fout + val - 2.0 * kWeight[i] * pp.rw;
-    double fl[3] = {-kCx[i] * sum, -kCy[i] * sum, -kCz[i] * sum};
-    if (pp.gi) {
-      const double dif = fout - val;
-      fl[0] -= uw[0] * dif;
-      fl[1] -= uw[1] * dif;
-      fl[2] -= uw[2] * dif;
-    }
-    F[0] += fl[0];
-    F[1] += fl[1];
-    F[2] += fl[2];
-    Tq[0] += r1 * fl[2] - r2 * fl[1];
-    Tq[1] += r2 * fl[0] - r0 * fl[2];
-    Tq[2] += r0 * fl[1] - r1 * fl[0];
   }
   return fallbacks;
 }
 
 }  // namespace
 
-// Bouzidi values into the pull slots and momentum exchange of body b's links,
-// with the body's current velocity.
-void ParticleCoupling::link_populations(FluidContext &ctx, int b, const std::ptrdiff_t nbr[]) {
+// Bouzidi values into the pull slots and momentum exchange of every link, with
+// the bodies' current velocities: bodies in index order, each over its runs
+// of one direction.
+void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[]) {
   Lattice &lat = ctx.lattice;
   const LinkPassParams pp{options_.rho_wall, options_.galilean_correction,
                           options_.mass_conserving && options_.interpolated};
-  double F[3] = {force_[3 * b], force_[3 * b + 1], force_[3 * b + 2]};
-  double T[3] = {torque_[3 * b], torque_[3 * b + 1], torque_[3 * b + 2]};
+  const int nb = static_cast<int>(std::min(cache_.size(), bodies_.size()));
+  chunks_.clear();
+  std::vector<const LinkCache *> body_links(static_cast<std::size_t>(nb), nullptr);
+  for (int b = 0; b < nb; ++b) {
+    const BodyCache &bc = cache_[b];
+    body_links[b] = bc.links.data();
+    if (bc.links.empty()) continue;
+    for (int i = 1; i < kQ; ++i)
+      if (bc.dir_start[i + 1] > bc.dir_start[i]) chunks_.push_back(LinkChunk{b, i, bc.dir_start[i], bc.dir_start[i + 1]});
+  }
   const std::size_t n = lat.cell_count();
   const int phase = lat.phase();
   const long long fallbacks = lat.with_data([&](auto *a) {
     using S = std::remove_pointer_t<decltype(a)>;
-    if (phase == 0) return link_pass(LinkSlots<S, 0>{a, n, nbr}, cache_[b].links, bodies_[b], pp, F, T);
-    return link_pass(LinkSlots<S, 1>{a, n, nbr}, cache_[b].links, bodies_[b], pp, F, T);
+    if (phase == 0)
+      return link_pass(LinkSlots<S, 0>{a, n, nbr}, chunks_, body_links.data(), bodies_.data(), pp, force_.data(),
+                       torque_.data());
+    return link_pass(LinkSlots<S, 1>{a, n, nbr}, chunks_, body_links.data(), bodies_.data(), pp, force_.data(),
+                     torque_.data());
   });
-  for (int d = 0; d < 3; ++d) {
-    force_[3 * b + d] = F[d];
-    torque_[3 * b + d] = T[d];
-  }
   stats_.fallbacks += fallbacks;
 }
 

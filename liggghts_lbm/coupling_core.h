@@ -49,6 +49,7 @@
 
 #include "coupling_geometry.h"
 #include "lbm_coupling_hook.h"
+#include "lbm_d3q19.h"
 #include "lbm_memory.h"
 
 namespace lbm {
@@ -186,7 +187,8 @@ class ParticleCoupling : public CouplingHook {
   };
   struct BodyCache {
     std::vector<SolidCell> cells, cells_prev;  // cells the body owns (flag order): now, before this step
-    std::vector<LinkCache> links;              // valid while built
+    std::vector<LinkCache> links;              // valid while built; by direction i, then in search order
+    std::uint32_t dir_start[kQ + 1] = {};      // links of direction i: [dir_start[i], dir_start[i + 1])
     std::vector<Sphere> view;                  // spheres the fluid sees (as at the last build), by id
     double xcm_built[3] = {0.0, 0.0, 0.0};     // the body's xcm when its links were built (lever arms)
     double box[6] = {0, 0, 0, -1, -1, -1};     // global box of the view's spheres (lo, hi; empty: lo > hi)
@@ -204,7 +206,8 @@ class ParticleCoupling : public CouplingHook {
   void add_force_torque(int body, const double f[3], const double r[3]);
   void links(FluidContext &ctx);
   void link_geometry(FluidContext &ctx, int body, const std::ptrdiff_t nbr[]);
-  void link_populations(FluidContext &ctx, int body, const std::ptrdiff_t nbr[]);
+  static void order_links_by_direction(BodyCache &bc);
+  void link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[]);
 
   CouplingOptions options_;
   std::vector<Sphere> spheres_;
@@ -227,6 +230,12 @@ class ParticleCoupling : public CouplingHook {
   CellInts owner_prev_;  // the same, previous step (equal to owner_ outside update_geometry)
   CellInts owner_inst_;  // per padded cell: instance that flagged it (rebuilt bodies, this step)
   std::vector<BodyCache> cache_;    // per body index
+  // The link pass runs over runs of links of one body and one direction.
+  struct LinkChunk {
+    int body, i;
+    std::uint32_t begin, end;
+  };
+  std::vector<LinkChunk> chunks_;
   std::vector<int> dirty_;          // bodies rebuilt this step, ascending
   std::vector<SolidCell> covered_;    // owned cells of rebuilt bodies that were fluid the step before
   std::vector<SolidCell> uncovered_;  // owned cells released by rebuilt bodies and claimed by none
