@@ -110,6 +110,43 @@ double first_entry(int n, const double *__restrict cx, const double *__restrict 
 void ParticleCoupling::set_particles(const std::vector<Sphere> &spheres, const std::vector<Body> &bodies) {
   spheres_ = spheres;
   bodies_ = bodies;
+  moved_ext_.clear();
+  has_moved_ext_ = false;
+}
+
+void ParticleCoupling::set_moved_bodies(std::vector<char> moved) {
+  moved_ext_ = std::move(moved);
+  has_moved_ext_ = true;
+}
+
+namespace {
+// The cache test of one sphere against its view sphere: the same id and
+// radius, and the centre within the tolerance (tol2 = its square; minimum
+// image in periodic dimensions).
+bool sphere_beyond(const Sphere &a, const Sphere &v, double tol2, const bool periodic[3], const double length[3]) {
+  double d2 = 0.0;
+  for (int d = 0; d < 3; ++d) {
+    double dd = a.centre[d] - v.centre[d];
+    if (periodic[d]) dd -= length[d] * std::round(dd / length[d]);
+    d2 += dd * dd;
+  }
+  return a.id != v.id || a.radius != v.radius || d2 > tol2;
+}
+}  // namespace
+
+std::size_t ParticleCoupling::view_size(int b) const {
+  if (b < 0 || b >= static_cast<int>(cache_.size()) || !cache_[b].built) return 0;
+  return cache_[b].view.size();
+}
+
+bool ParticleCoupling::sphere_moved(const Sphere &s, const bool periodic[3], const double length[3]) const {
+  const double tol = options_.cache_tolerance;
+  if (!(tol > 0.0) || s.body < 0 || s.body >= static_cast<int>(cache_.size()) || !cache_[s.body].built) return true;
+  const std::vector<Sphere> &view = cache_[s.body].view;  // by id
+  const auto it = std::lower_bound(view.begin(), view.end(), s.id,
+                                   [](const Sphere &v, int id) { return v.id < id; });
+  if (it == view.end() || it->id != s.id) return true;
+  return sphere_beyond(s, *it, tol * tol, periodic, length);
 }
 
 namespace {
@@ -172,33 +209,31 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
     BodyCache &bc = cache_[b];
     bc.dirty = false;
     const int n = first[b + 1] - first[b];
-    bool moved = !(tol > 0.0) || !bc.built || n != static_cast<int>(bc.view.size());
-    if (!moved) {
-      // sphere by sphere against the view (both by id), minimum image in periodic dimensions
-      cur.clear();
-      for (int k = first[b]; k < first[b + 1]; ++k) cur.push_back(spheres_[order[k]]);
-      std::stable_sort(cur.begin(), cur.end(), [](const Sphere &a, const Sphere &c) { return a.id < c.id; });
-      const double tol2 = tol * tol;
-      for (int k = 0; k < n && !moved; ++k) {
-        const Sphere &a = cur[k], &v = bc.view[k];
-        double d2 = 0.0;
-        for (int d = 0; d < 3; ++d) {
-          double dd = a.centre[d] - v.centre[d];
-          if (ctx.periodic[d]) dd -= length[d] * std::round(dd / length[d]);
-          d2 += dd * dd;
-        }
-        moved = a.id != v.id || a.radius != v.radius || d2 > tol2;
+    bool moved;
+    if (has_moved_ext_) {
+      moved = b >= static_cast<int>(moved_ext_.size()) || moved_ext_[b] != 0 || !bc.built;
+    } else {
+      moved = !(tol > 0.0) || !bc.built || n != static_cast<int>(bc.view.size());
+      if (!moved) {
+        // sphere by sphere against the view (both by id)
+        cur.clear();
+        for (int k = first[b]; k < first[b + 1]; ++k) cur.push_back(spheres_[order[k]]);
+        std::stable_sort(cur.begin(), cur.end(), [](const Sphere &a, const Sphere &c) { return a.id < c.id; });
+        for (int k = 0; k < n && !moved; ++k) moved = sphere_beyond(cur[k], bc.view[k], tol * tol, ctx.periodic, length);
       }
+    }
+    {
       // LIGGGHTS wraps a body's xcm into the box (its spheres follow, at the
       // minimum image next to it): move the view to the current image, so that
       // a rebuild from the view measures its lever arms from the current xcm
-      // (a body the fluid does not see, n = 0, has nothing to move)
-      if (!moved && n > 0) {
+      // (a body the fluid does not see has nothing to move). The image jump is
+      // the xcm's since the build: it moved less than the tolerance.
+      if (!moved && !bc.view.empty() && b < static_cast<int>(bodies_.size())) {
         double shift[3] = {0.0, 0.0, 0.0};
         bool any = false;
         for (int d = 0; d < 3; ++d)
           if (ctx.periodic[d]) {
-            shift[d] = length[d] * std::round((cur[0].centre[d] - bc.view[0].centre[d]) / length[d]);
+            shift[d] = length[d] * std::round((bodies_[b].xcm[d] - bc.xcm_built[d]) / length[d]);
             any = any || shift[d] != 0.0;
           }
         if (any) {

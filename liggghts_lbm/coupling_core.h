@@ -128,6 +128,24 @@ class ParticleCoupling : public CouplingHook {
   std::vector<Sphere> &spheres() { return spheres_; }
   std::vector<Body> &bodies() { return bodies_; }
 
+  // Cache decisions taken by the caller, for a caller that holds only part of
+  // the current spheres (fix lbm/couple on MPI ranks: each rank tests its own
+  // atoms with sphere_moved() and the flags are reduced over ranks). moved[b]
+  // != 0: body b is rebuilt from its current spheres, which the particles
+  // (set_particles) must then hold in full; the other bodies' current spheres
+  // may be absent. The decisions are those select_bodies would take with all
+  // spheres (moved: not built, a sphere count, id or radius that differs from
+  // the view, or a centre that moved beyond the tolerance). Cleared by
+  // set_particles().
+  void set_moved_bodies(std::vector<char> moved);
+  // One current sphere against its body's view: true if the body is not
+  // built, the view has no sphere of this id and radius, or the centre moved
+  // beyond the tolerance (minimum image in periodic dimensions; length: the
+  // box in nodes).
+  bool sphere_moved(const Sphere &s, const bool periodic[3], const double length[3]) const;
+  // Spheres in body b's view (0 for a body not built).
+  std::size_t view_size(int b) const;
+
   // Which bodies are rebuilt this step (the cache decisions, from the
   // particles only); true if any is, i.e. update_geometry will flag, cover or
   // refill nodes. update_geometry() decides itself when this was not called.
@@ -213,6 +231,8 @@ class ParticleCoupling : public CouplingHook {
   std::vector<Sphere> spheres_;
   std::vector<Body> bodies_;
   std::vector<Sphere> view_;  // spheres of the bodies rebuilt this step (flagging and link search)
+  std::vector<char> moved_ext_;   // set_moved_bodies()
+  bool has_moved_ext_ = false;
   std::vector<double> force_, torque_;
   CouplingStats stats_;
   CouplingTiming timing_;

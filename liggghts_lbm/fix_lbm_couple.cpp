@@ -32,8 +32,8 @@ namespace {
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-constexpr int kAtomRec = 12;  // x[3], radius, index, v[3], omega[3], tag
-constexpr int kBodyRec = 11;  // tag, xcm[3], vcm[3], omega[3], volume
+constexpr int kSphereRec = 6;  // centre[3] (lattice), radius (lattice, shrunk), body index, id (atom tag)
+constexpr int kBodyRec = 11;   // body index, xcm[3], vcm[3], omega[3], volume (SI)
 constexpr double kRestartMagic = 1280131395.0;  // "LBMC"
 // 3: the geometry cache (flagged spheres, per body built + build xcm);
 // 2: 25 thermo values, sphere ids; 1: 21 values, no ids
@@ -172,8 +172,16 @@ int FixLbmCouple::body_index_of_atom(int i) const {
   return ms_tag_max_ + atom->tag[i] - 1;
 }
 
-// Gather every coupled sphere and body state on every rank (the fluid block of
-// a rank may be touched by spheres owned anywhere) and convert to lattice units.
+// The particles as the fluid sees them, in lattice units, on every rank.
+// Every rank gets every body's state (xcm, velocities, volume: one record per
+// body). Spheres: with the geometry cache (geometry_tolerance > 0) each rank
+// tests its own atoms against their bodies' views (ParticleCoupling::
+// sphere_moved; the views are the same on every rank), the per-body flags and
+// sphere counts are reduced over ranks, and only the spheres of the bodies
+// that moved travel (to every rank): a bed at rest exchanges its body states
+// only. Without the cache, and at the first step after read_restart (whose
+// views come from the file), every sphere travels. Either way ParticleCoupling
+// takes the decisions it takes with all spheres, on every rank alike.
 void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
   const lbm::UnitConverter &u = ctx.units;
   const double dx = u.dx();
@@ -188,21 +196,9 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
     MPI_Allreduce(&loc, &ms_max, 1, MPI_INT, MPI_MAX, world);
   }
   ms_tag_max_ = ms_max;
-
-  // atoms
-  std::vector<double> mine;
-  mine.reserve(static_cast<std::size_t>(nlocal) * kAtomRec);
   int tag_max_loc = 0;
-  for (int i = 0; i < nlocal; ++i) {
-    if (!(mask[i] & groupbit)) continue;
-    const int idx = body_index_of_atom(i);
-    if (idx >= ms_tag_max_) tag_max_loc = std::max(tag_max_loc, atom->tag[i]);
-    const double rec[kAtomRec] = {atom->x[i][0],     atom->x[i][1],     atom->x[i][2],    atom->radius[i],
-                                  double(idx),       atom->v[i][0],     atom->v[i][1],    atom->v[i][2],
-                                  atom->omega[i][0], atom->omega[i][1], atom->omega[i][2], double(atom->tag[i])};
-    mine.insert(mine.end(), rec, rec + kAtomRec);
-  }
-  const int rec_w = kAtomRec;
+  for (int i = 0; i < nlocal; ++i)
+    if ((mask[i] & groupbit) && body_index_of_atom(i) >= ms_tag_max_) tag_max_loc = std::max(tag_max_loc, atom->tag[i]);
   int tag_max = 0;
   MPI_Allreduce(&tag_max_loc, &tag_max, 1, MPI_INT, MPI_MAX, world);
   n_index_ = ms_tag_max_ + tag_max;
@@ -219,40 +215,43 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
     all.resize(static_cast<std::size_t>(total));
     MPI_Allgatherv(loc.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, world);
   };
-  std::vector<double> atoms_all;
-  allgather(mine, atoms_all);
 
-  // multisphere bodies
-  std::vector<double> bodies_all;
+  // bodies: the multisphere bodies this rank owns and its plain sphere atoms
+  std::vector<double> bl;
   if (ms_) {
-    std::vector<double> bl;
     Multisphere &d = ms_->data();
     for (int ib = 0; ib < d.n_body(); ++ib) {
       double xc[3], vc[3], om[3];
       d.xcm(xc, ib);
       d.vcm(vc, ib);
       d.omega(om, ib);
-      const double rec[kBodyRec] = {double(d.tag(ib)), xc[0], xc[1], xc[2], vc[0], vc[1],
-                                    vc[2],             om[0], om[1], om[2], d.volume(ib)};
+      const double rec[kBodyRec] = {double(d.tag(ib) - 1), xc[0], xc[1], xc[2], vc[0], vc[1],
+                                    vc[2],                 om[0], om[1], om[2], d.volume(ib)};
       bl.insert(bl.end(), rec, rec + kBodyRec);
     }
-    allgather(bl, bodies_all);
   }
+  for (int i = 0; i < nlocal; ++i) {
+    if (!(mask[i] & groupbit)) continue;
+    const int idx = body_index_of_atom(i);
+    if (idx < ms_tag_max_) continue;
+    const double r = atom->radius[i];
+    const double rec[kBodyRec] = {double(idx),       atom->x[i][0],     atom->x[i][1],    atom->x[i][2],
+                                  atom->v[i][0],     atom->v[i][1],     atom->v[i][2],    atom->omega[i][0],
+                                  atom->omega[i][1], atom->omega[i][2], 4.0 / 3.0 * M_PI * r * r * r};
+    bl.insert(bl.end(), rec, rec + kBodyRec);
+  }
+  std::vector<double> bodies_all;
+  allgather(bl, bodies_all);
 
-  std::vector<lbm::coupling::Body> &bodies = core_.bodies();
-  std::vector<lbm::coupling::Sphere> &spheres = core_.spheres();
-  bodies.assign(n_index_, lbm::coupling::Body());
-  spheres.clear();
+  std::vector<lbm::coupling::Body> bodies(n_index_);
   body_volume_.assign(n_index_, 0.0);
   body_xcm_.assign(3 * static_cast<std::size_t>(n_index_), 0.0);
-  body_natoms_.assign(n_index_, 0);
   const double *lo = ctx.box_lo;
   const double L[3] = {ctx.box_hi[0] - lo[0], ctx.box_hi[1] - lo[1], ctx.box_hi[2] - lo[2]};
   auto to_lat = [&](double x, int d) { return (x - lo[d]) / dx - 0.5; };
-
   for (std::size_t k = 0; k + kBodyRec <= bodies_all.size(); k += kBodyRec) {
     const double *r = &bodies_all[k];
-    const int idx = static_cast<int>(r[0]) - 1;
+    const int idx = static_cast<int>(r[0]);
     if (idx < 0 || idx >= n_index_) continue;
     lbm::coupling::Body &b = bodies[idx];
     for (int d = 0; d < 3; ++d) {
@@ -263,35 +262,77 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
     }
     body_volume_[idx] = r[10];
   }
-  for (std::size_t k = 0; k + rec_w <= atoms_all.size(); k += rec_w) {
-    const double *r = &atoms_all[k];
-    const int idx = static_cast<int>(r[4]);
+
+  // this rank's spheres (multisphere: centre at the minimum image next to its body's xcm)
+  std::vector<lbm::coupling::Sphere> mine;
+  mine.reserve(static_cast<std::size_t>(nlocal));
+  std::vector<int> natoms(n_index_, 0);
+  for (int i = 0; i < nlocal; ++i) {
+    if (!(mask[i] & groupbit)) continue;
+    const int idx = body_index_of_atom(i);
     if (idx < 0 || idx >= n_index_) continue;
-    ++body_natoms_[idx];
-    double c[3] = {r[0], r[1], r[2]};
-    if (idx >= ms_tag_max_) {  // plain sphere: body = atom
-      lbm::coupling::Body &b = bodies[idx];
-      for (int d = 0; d < 3; ++d) {
-        body_xcm_[3 * idx + d] = c[d];
-        b.xcm[d] = to_lat(c[d], d);
-        b.vcm[d] = u.velocity_to_lattice(r[5 + d]);
-        b.omega[d] = r[8 + d] * u.dt();
-      }
-      body_volume_[idx] = 4.0 / 3.0 * M_PI * r[3] * r[3] * r[3];
-    } else {  // multisphere: sphere centre at the minimum image next to its body's xcm
+    ++natoms[idx];
+    double c[3] = {atom->x[i][0], atom->x[i][1], atom->x[i][2]};
+    if (idx < ms_tag_max_)
       for (int d = 0; d < 3; ++d)
         if (ctx.periodic[d]) {
           const double dd = c[d] - body_xcm_[3 * idx + d];
           c[d] -= L[d] * std::round(dd / L[d]);
         }
-    }
     lbm::coupling::Sphere s;
     for (int d = 0; d < 3; ++d) s.centre[d] = to_lat(c[d], d);
-    s.radius = r[3] / dx - shrink_;
+    s.radius = atom->radius[i] / dx - shrink_;
     s.body = idx;
-    s.id = static_cast<int>(r[11]);
+    s.id = atom->tag[i];
+    mine.push_back(s);
+  }
+  body_natoms_.assign(n_index_, 0);
+  MPI_Allreduce(natoms.data(), body_natoms_.data(), n_index_, MPI_INT, MPI_SUM, world);
+
+  // which bodies moved (see above); 0 = every sphere travels
+  const bool local = options_.cache_tolerance > 0.0 && !restore_flags_;
+  std::vector<char> moved;
+  if (local) {
+    core_.options() = options_;
+    double length[3];
+    for (int d = 0; d < 3; ++d) length[d] = static_cast<double>(std::llround(L[d] / dx));
+    // per body: moved (any sphere), visible spheres
+    std::vector<int> loc(2 * static_cast<std::size_t>(n_index_), 0), glob(loc.size(), 0);
+    for (const lbm::coupling::Sphere &s : mine) {
+      if (!(s.radius > 0.0)) continue;
+      ++loc[2 * s.body + 1];
+      if (!loc[2 * s.body] && core_.sphere_moved(s, ctx.periodic, length)) loc[2 * s.body] = 1;
+    }
+    MPI_Allreduce(loc.data(), glob.data(), static_cast<int>(loc.size()), MPI_INT, MPI_SUM, world);
+    moved.assign(n_index_, 0);
+    for (int b = 0; b < n_index_; ++b)
+      moved[b] = glob[2 * b] > 0 || static_cast<std::size_t>(glob[2 * b + 1]) != core_.view_size(b);
+    // a body seen by the fluid but not built is moved by view_size (0); one
+    // with no visible sphere and an empty view is not
+  }
+
+  std::vector<double> sl;
+  sl.reserve(mine.size() * kSphereRec);
+  for (const lbm::coupling::Sphere &s : mine) {
+    if (local && !moved[s.body]) continue;
+    const double rec[kSphereRec] = {s.centre[0], s.centre[1], s.centre[2], s.radius, double(s.body), double(s.id)};
+    sl.insert(sl.end(), rec, rec + kSphereRec);
+  }
+  std::vector<double> spheres_all;
+  allgather(sl, spheres_all);
+  std::vector<lbm::coupling::Sphere> spheres;
+  spheres.reserve(spheres_all.size() / kSphereRec);
+  for (std::size_t k = 0; k + kSphereRec <= spheres_all.size(); k += kSphereRec) {
+    const double *r = &spheres_all[k];
+    lbm::coupling::Sphere s;
+    for (int d = 0; d < 3; ++d) s.centre[d] = r[d];
+    s.radius = r[3];
+    s.body = static_cast<int>(r[4]);
+    s.id = static_cast<int>(r[5]);
     spheres.push_back(s);
   }
+  core_.set_particles(spheres, bodies);
+  if (local) core_.set_moved_bodies(std::move(moved));
 }
 
 bool FixLbmCouple::hook_prepare_geometry(lbm::FluidContext &ctx) {

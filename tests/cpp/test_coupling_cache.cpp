@@ -38,6 +38,7 @@ struct SceneRun {
   std::vector<double> force, torque;   // per step, all bodies (3 each)
   std::vector<long long> rebuilt, links;
   long full_halo_steps = 0;  // steps that exchanged the full halo (FluidSolver)
+  long long spheres_handed = 0;  // caller_decides: spheres handed over, all steps
 };
 
 // Five grains in a periodic 40 x 24 x 24 box with a driven flow: grain 0
@@ -47,8 +48,12 @@ struct SceneRun {
 // seam. `shuffle` permutes the spheres handed over each step (as the ranks'
 // gather would); `wrap` hands grain 1 over at its image one box length
 // further in x every other jump period (as LIGGGHTS wraps a body's xcm into
-// the box, its spheres following at the minimum image).
-SceneRun run_scene(double tolerance, int steps, double jump, int period, bool shuffle, bool wrap = false) {
+// the box, its spheres following at the minimum image). `caller_decides`:
+// the cache decisions are taken as fix lbm/couple takes them on MPI ranks
+// (ParticleCoupling::sphere_moved per sphere, the sphere count against the
+// view, set_moved_bodies) and only the moved bodies' spheres are handed over.
+SceneRun run_scene(double tolerance, int steps, double jump, int period, bool shuffle, bool wrap = false,
+                   bool caller_decides = false) {
   cpltest::Sim s(40, 24, 24, 0.6);
   s.set_force(2e-6, 0, 0);
   s.cpl.options().cache_tolerance = tolerance;
@@ -69,7 +74,25 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
     grain(38.5, 18.0, 18.0, zero, 3, sp, bodies);  // across the periodic seam in x
     grain(24.0, 6.0, 19.0, zero, 4, sp, bodies);
     if (shuffle) std::shuffle(sp.begin(), sp.end(), gen);
-    s.cpl.set_particles(sp, bodies);
+    if (caller_decides) {
+      const bool periodic[3] = {true, true, true};
+      const double length[3] = {40.0, 24.0, 24.0};
+      std::vector<char> moved(bodies.size(), 0);
+      std::vector<std::size_t> count(bodies.size(), 0);
+      for (const Sphere &q : sp) {
+        ++count[q.body];
+        if (s.cpl.sphere_moved(q, periodic, length)) moved[q.body] = 1;
+      }
+      for (std::size_t b = 0; b < bodies.size(); ++b) moved[b] |= count[b] != s.cpl.view_size(static_cast<int>(b));
+      std::vector<Sphere> travelling;
+      for (const Sphere &q : sp)
+        if (moved[q.body]) travelling.push_back(q);
+      r.spheres_handed += static_cast<long long>(travelling.size());
+      s.cpl.set_particles(travelling, bodies);
+      s.cpl.set_moved_bodies(moved);
+    } else {
+      s.cpl.set_particles(sp, bodies);
+    }
     s.step();
     r.force.insert(r.force.end(), s.cpl.force().begin(), s.cpl.force().end());
     r.torque.insert(r.torque.end(), s.cpl.torque().begin(), s.cpl.torque().end());
@@ -154,6 +177,26 @@ TEST(CouplingCache, BodyWrappedAcrossThePeriodicBoxIsRebuiltAtItsCurrentImage) {
   const SceneRun ref = run_scene(0.0, steps, 0.37, period, false, true);
   const SceneRun cached = run_scene(0.1, steps, 0.37, period, false, true);
   expect_round_off_equal_with_jump_rebuilds(ref, cached, steps, period);
+}
+
+TEST(CouplingCache, DecisionsOfACallerWithTheMovedBodiesSpheresOnlyAreBitwiseTheSame) {
+  // fix lbm/couple on MPI ranks: each rank tests its own atoms, the flags are
+  // reduced, only the moved bodies' spheres travel; here one caller does all
+  // of it. Jumps, a neighbour, the periodic seam, a wrapped body and a sphere
+  // order that changes every step: bitwise the run that hands over all spheres.
+  const int steps = 300, period = 10;
+  const SceneRun all = run_scene(0.1, steps, 0.37, period, true, true);
+  const SceneRun moved = run_scene(0.1, steps, 0.37, period, true, true, true);
+  for (std::size_t k = 0; k < all.force.size(); ++k) {
+    ASSERT_EQ(all.force[k], moved.force[k]) << "force entry " << k << " (step " << k / 15 << ")";
+    ASSERT_EQ(all.torque[k], moved.torque[k]) << "torque entry " << k;
+  }
+  for (int t = 0; t < steps; ++t) {
+    ASSERT_EQ(moved.rebuilt[t], all.rebuilt[t]) << "step " << t;
+    ASSERT_EQ(moved.links[t], all.links[t]) << "step " << t;
+  }
+  // all 15 spheres at the first step, then grain 0's 3 at its 29 jumps
+  EXPECT_EQ(moved.spheres_handed, 15 + 3 * (steps / period - 1));
 }
 
 TEST(CouplingCache, JitterBelowTheToleranceKeepsTheForceOnRestingGrains) {
