@@ -59,6 +59,7 @@ struct KernelConsts {
   R force[3] = {0, 0, 0};
   R cF[kQ] = {};  // c_i . F
   R om_b = 0;     // bulk relaxation rate 1/bulk_tau (BULK kernels only)
+  R om_q = 0;     // energy-flux relaxation rate paired with om_b (BULK TRT kernels only)
 };
 
 template <class R>
@@ -72,6 +73,9 @@ struct alignas(64) RowBuffers {
   alignas(64) R omp[kChunk];   // omega+ (LES only)
   alignas(64) R omm[kChunk];   // omega- (LES only)
   alignas(64) R bulk[kChunk];  // bulk correction B (BULK only), see pass_moments()
+  alignas(64) R qx[kChunk];    // energy-flux correction (BULK only), see pass_moments()
+  alignas(64) R qy[kChunk];
+  alignas(64) R qz[kChunk];
 };
 
 struct alignas(64) DiagLanes {
@@ -110,6 +114,7 @@ __attribute__((always_inline)) inline R cdot(R ux, R uy, R uz) {
 template <class R>
 struct NodeState {
   R drho, rho, ux, uy, uz, usq, uf, q2, trace;
+  R qx, qy, qz;  // BULK: non-equilibrium energy flux (see node_moments), later times its rate change / 40
 };
 
 template <class R, bool LES, int FORCE, bool BULK>
@@ -121,6 +126,18 @@ __attribute__((always_inline)) inline NodeState<R> node_moments(const R (&g)[kQ]
   R jx = ((g[1] - g[2]) + (g[7] - g[8])) + ((g[9] - g[10]) + (g[11] - g[12])) + (g[15] - g[16]);
   R jy = ((g[3] - g[4]) + (g[7] - g[8])) + ((g[13] - g[14]) + (g[16] - g[15])) + (g[17] - g[18]);
   R jz = ((g[5] - g[6]) + (g[9] - g[10])) + ((g[12] - g[11]) + (g[13] - g[14])) + (g[18] - g[17]);
+  if constexpr (BULK) {
+    // Non-equilibrium energy flux of the orthogonal D3Q19 basis (d'Humieres
+    // et al. 2002), q_a = sum_i (5|c_i|^2 - 9) c_ia f_i, q_a^eq = -(2/3) rho u_a,
+    // with Guo's half source (q of S^- = -(2/3) F): q_a + (2/3) j_a, j the
+    // raw momentum, = (5/3) (diagonals) - (10/3) (axis pair) per component.
+    const R ax = g[1] - g[2], ay = g[3] - g[4], az = g[5] - g[6];
+    s.qx = R(5.0 / 3.0) * (jx - ax) - R(10.0 / 3.0) * ax;
+    s.qy = R(5.0 / 3.0) * (jy - ay) - R(10.0 / 3.0) * ay;
+    s.qz = R(5.0 / 3.0) * (jz - az) - R(10.0 / 3.0) * az;
+  } else {
+    s.qx = s.qy = s.qz = R(0);
+  }
   if constexpr (FORCE != kNoForce) {  // Guo et al. (2002): u = (j + F/2) / rho
     jx += R(0.5) * k.force[0];
     if constexpr (FORCE == kForceGeneral) {
@@ -224,6 +241,14 @@ __attribute__((always_inline)) inline void collide_pair(R gi, R go, const NodeSt
     oi += bw;
     oo += bw;
   }
+  if constexpr (BULK) {
+    // energy flux relaxed at om_q instead of omega- (pass_moments): along the
+    // basis vector (5|c|^2 - 9) c, -4 c on the axes, c on the diagonals
+    const R cq = cdot<CX, CY, CZ>(s.qx, s.qy, s.qz);
+    const R dq = kDiagonal ? cq : R(-4) * cq;
+    oi += dq;
+    oo -= dq;
+  }
 }
 
 // LES rates of one node from 2Q. Hou et al. (1996), Yu, Girimaji & Luo
@@ -259,6 +284,9 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
   R *__restrict bomp = b.omp;
   R *__restrict bomm = b.omm;
   R *__restrict bbulk = b.bulk;
+  R *__restrict bqx = b.qx;
+  R *__restrict bqy = b.qy;
+  R *__restrict bqz = b.qz;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
     const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
@@ -279,8 +307,21 @@ inline void pass_moments(const T *const *s, int n, RowBuffers<R> &b, const Kerne
     }
     // Dellar (2001): the trace T of the non-equilibrium momentum flux decays
     // with omega_b instead of omega+ when (3/2)(omega+ - omega_b) w_i (|c_i|^2 - 1) T
-    // is added (no mass or momentum; zero on the axes)
+    // is added (no mass, momentum or deviatoric flux; zero on the axes)
     if constexpr (BULK) bbulk[x] = st.trace * (R(1.5) * (omp - k.om_b));
+    // TRT pairs each even rate with the odd one through the magic parameter
+    // (Ginzburg et al. 2008); with the trace at omega_b, the energy flux q
+    // (the odd moment its wall closure pairs with) relaxes at om_q, which
+    // gives the (omega_b, om_q) pair the same magic as (omega+, omega-).
+    // Left at omega- (near tau = 1/2: magic 12 instead of 3/16), a bounce-
+    // back wall layer grew into a blow-up. Added along q's basis vector
+    // (norm 40): (omega- - om_q) Q / 40 (no mass, momentum or flux).
+    if constexpr (BULK) {
+      const R kq = BGK ? R(0) : (omm - k.om_q) * R(1.0 / 40.0);
+      bqx[x] = kq * st.qx;
+      bqy[x] = kq * st.qy;
+      bqz[x] = kq * st.qz;
+    }
   }
 }
 
@@ -321,10 +362,18 @@ inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers<R>
   const R *__restrict bomp = b.omp;
   const R *__restrict bomm = b.omm;
   const R *__restrict bbulk = b.bulk;
+  const R *__restrict bqx = b.qx;
+  const R *__restrict bqy = b.qy;
+  const R *__restrict bqz = b.qz;
   const R omp_c = k.om_p, omm_c = k.om_m;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
     NodeState<R> st;
+    if constexpr (BULK) {
+      st.qx = bqx[x];
+      st.qy = bqy[x];
+      st.qz = bqz[x];
+    }
     st.drho = drho[x];
     st.rho = R(1) + drho[x];
     st.ux = ux[x];
@@ -388,6 +437,9 @@ inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &
   R *__restrict bomp = b.omp;
   R *__restrict bomm = b.omm;
   R *__restrict bbulk = b.bulk;
+  R *__restrict bqx = b.qx;
+  R *__restrict bqy = b.qy;
+  R *__restrict bqz = b.qz;
 #pragma GCC ivdep
   for (int x = 0; x < n; ++x) {
     const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
@@ -395,6 +447,11 @@ inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &
                      R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
     NodeState<R> st;
     if constexpr (FROM_BUFFERS) {
+      if constexpr (BULK) {
+        st.qx = bqx[x];
+        st.qy = bqy[x];
+        st.qz = bqz[x];
+      }
       st.drho = bdr[x];
       st.rho = R(1) + bdr[x];  // as node_moments: rho = 1 + drho
       st.ux = bux[x];
@@ -612,6 +669,8 @@ KernelConsts<R> make_consts(const CollisionParams &p) {
   k.om_m = R((p.model == CollisionModel::kBGK) ? om_p : trt_omega_minus(p.tau, p.magic));
   k.les_c = R(18.0 * p.smagorinsky_cs * p.smagorinsky_cs);
   k.om_b = R(p.bulk_tau > 0.0 ? 1.0 / p.bulk_tau : 0.0);
+  // the (omega_b, om_q) pair with the TRT pair's magic (pass_moments)
+  if (p.bulk_tau > 0.5) k.om_q = R(trt_omega_minus(p.bulk_tau, p.magic));
   for (int d = 0; d < 3; ++d) k.force[d] = R(p.force[d]);
   for (int i = 0; i < kQ; ++i) k.cF[i] = R(kCx[i] * p.force[0] + kCy[i] * p.force[1] + kCz[i] * p.force[2]);
   return k;

@@ -417,7 +417,12 @@ std::string describe(const FluidConfig &c, const DerivedParameters &d, const Box
   s << ", Smagorinsky Cs = " << fmt(c.smagorinsky_cs) << (c.smagorinsky_cs > 0 ? "" : " (LES off)") << "\n";
   if (d.collision.bulk_tau > 0.0)
     s << "  bulk viscosity = " << fmt(c.bulk_viscosity) << " m^2/s (" << fmt(c.bulk_viscosity / c.nu)
-      << " x nu), bulk_tau = " << fmt(d.collision.bulk_tau) << " (Dellar 2001 trace relaxation)\n";
+      << " x nu), bulk_tau = " << fmt(d.collision.bulk_tau) << " (Dellar 2001 trace relaxation"
+      << (c.model == CollisionModel::kTRT
+              ? "; energy flux at omega_q = " + fmt(trt_omega_minus(d.collision.bulk_tau, c.magic)) +
+                    ", the magic of the shear pair"
+              : std::string())
+      << ")\n";
   else
     s << "  bulk viscosity = (2/3) nu (the collision's own; keyword bulk_viscosity damps sound waves)\n";
   if (d.expected_mach >= 0.0)

@@ -367,14 +367,30 @@ TEST(LbmBulkViscosity, SoundDampingMatchesShearPlusBulkViscosity) {
 }
 
 TEST(LbmBulkViscosity, ShearDecayUnchangedAndMassMomentumConserved) {
-  // a divergence-free Taylor-Green vortex does not see the bulk viscosity
+  // A divergence-free Taylor-Green vortex does not see the bulk viscosity:
+  // its decay rate nu (kx^2 + ky^2) is that of plain TRT. What differs is
+  // O(k^4): with bulk viscosity the energy flux relaxes at its paired rate
+  // (lbm_collision.cpp), not at omega-; the difference falls as 1/N^2.
   CollisionParams p;
   p.tau = 0.6;
-  const double r0 = tg_decay_rate(p, 32, 50, 450);
+  const double nu = (p.tau - 0.5) / 3.0;
+  double diff[2];
+  for (int r = 0; r < 2; ++r) {
+    const int N = 32 << r, t1 = 50 << (2 * r), t2 = 450 << (2 * r);
+    p.bulk_tau = 0.0;
+    const double r0 = tg_decay_rate(p, N, t1, t2);
+    p.bulk_tau = 1.5;
+    const double r1 = tg_decay_rate(p, N, t1, t2);
+    const double exact = nu * 2.0 * std::pow(2.0 * M_PI / N, 2);
+    std::printf("[ bulk ] Taylor-Green decay, N %d: exact %.8e, TRT %.8e (%+.2e), with bulk_tau 1.5 %.8e (%+.2e)\n",
+                N, exact, r0, r0 / exact - 1, r1, r1 / exact - 1);
+    EXPECT_NEAR(r1 / exact, 1.0, 3e-3) << "N " << N;
+    EXPECT_LE(std::fabs(r1 / exact - 1), std::fabs(r0 / exact - 1) + 1e-4) << "N " << N;
+    diff[r] = r1 / r0 - 1;
+  }
+  EXPECT_LT(std::fabs(diff[0]), 1e-3);
+  EXPECT_NEAR(diff[1] / diff[0], 0.25, 0.1);  // O(k^4): a quarter at twice the resolution
   p.bulk_tau = 1.5;
-  const double r1 = tg_decay_rate(p, 32, 50, 450);
-  std::printf("[ bulk ] Taylor-Green decay: TRT %.8e, with bulk_tau 1.5 %.8e (rel diff %.2e)\n", r0, r1, r1 / r0 - 1);
-  EXPECT_NEAR(r1 / r0, 1.0, 1e-4);
   // mass and momentum of a random state with a body force, LES and bulk
   p.smagorinsky_cs = 0.17;
   p.force[0] = 1e-6;
@@ -391,4 +407,38 @@ TEST(LbmBulkViscosity, ShearDecayUnchangedAndMassMomentumConserved) {
   EXPECT_NEAR(d1.momentum[1], d0.momentum[1], bound(1e-11, 3e-5));
   EXPECT_NEAR(d1.momentum[2], d0.momentum[2], bound(1e-11, 3e-5));
   EXPECT_EQ(d1.nonfinite_node, -1);
+}
+
+TEST(LbmBulkViscosity, NoSlipWallLayerNearHalfTauStaysStable) {
+  // The flume's fluid without LES at tau 1/2 + 0.0078 (the cost/accuracy
+  // map's bed flow, no grains): a uniform stream started over a no-slip floor
+  // under a free-slip lid, periodic sides, a downslope drive, bulk_tau 1.
+  // The exact flow is a 1-D boundary layer with uniform density. With the
+  // energy flux left at omega- (magic 12 for the bulk pair) the wall layer
+  // grew from round-off and passed Mach 0.3 after 256 steps; with its paired
+  // rate the density stays uniform to 1e-4 and the speed that of the drive.
+  CollisionParams p;
+  p.tau = 0.5 + 0.0078;
+  p.bulk_tau = 1.0;
+  p.force[0] = 9.8e-6;
+  BoxBoundaries f;
+  f.face[4].type = FaceType::kNoSlip;
+  f.face[5].type = FaceType::kFreeSlip;
+  Sim s(36, 18, 48, f, p);
+  const double u0[3] = {0.052, 0.0, 0.0};
+  for (int z = 0; z < 48; ++z)
+    for (int y = 0; y < 18; ++y)
+      for (int x = 0; x < 36; ++x) s.lat.set_equilibrium(s.lat.cell(x, y, z), 1.0, u0);
+  double max_dev = 0.0, max_speed = 0.0;
+  for (int k = 0; k < 12; ++k) {
+    s.steps(50);
+    const FluidDiagnostics d = s.solver.diagnostics();
+    ASSERT_EQ(d.nonfinite_node, -1) << "step " << 50 * (k + 1);
+    max_dev = std::max(max_dev, d.max_density_deviation);
+    max_speed = std::max(max_speed, d.max_speed);
+  }
+  std::printf("[ bulk ] no-slip wall layer, 600 steps: max |rho/rho0 - 1| %.2e, max speed %.4f (start 0.052)\n",
+              max_dev, max_speed);
+  EXPECT_LT(max_dev, 1e-3);
+  EXPECT_LT(max_speed, 0.065);  // the drive adds 0.0059 in 600 steps
 }
