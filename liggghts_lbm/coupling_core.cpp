@@ -211,7 +211,8 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
     const int n = first[b + 1] - first[b];
     bool moved;
     if (has_moved_ext_) {
-      moved = b >= static_cast<int>(moved_ext_.size()) || moved_ext_[b] != 0 || !bc.built;
+      // a body past the caller's index space has no spheres (as n = 0 below)
+      moved = !bc.built || (b < static_cast<int>(moved_ext_.size()) ? moved_ext_[b] != 0 : !bc.view.empty());
     } else {
       moved = !(tol > 0.0) || !bc.built || n != static_cast<int>(bc.view.size());
       if (!moved) {

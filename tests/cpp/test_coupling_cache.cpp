@@ -53,7 +53,7 @@ struct SceneRun {
 // (ParticleCoupling::sphere_moved per sphere, the sphere count against the
 // view, set_moved_bodies) and only the moved bodies' spheres are handed over.
 SceneRun run_scene(double tolerance, int steps, double jump, int period, bool shuffle, bool wrap = false,
-                   bool caller_decides = false) {
+                   bool caller_decides = false, bool drop_last = false) {
   cpltest::Sim s(40, 24, 24, 0.6);
   s.set_force(2e-6, 0, 0);
   s.cpl.options().cache_tolerance = tolerance;
@@ -72,7 +72,7 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
     grain(x1, 16.5, 12.5, zero, 1, sp, bodies);  // 4.5 dx beside grain 0's path
     grain(30.0, 6.0, 6.0, zero, 2, sp, bodies);
     grain(38.5, 18.0, 18.0, zero, 3, sp, bodies);  // across the periodic seam in x
-    grain(24.0, 6.0, 19.0, zero, 4, sp, bodies);
+    if (!drop_last || t < steps / 2) grain(24.0, 6.0, 19.0, zero, 4, sp, bodies);  // drop_last: then deleted
     if (shuffle) std::shuffle(sp.begin(), sp.end(), gen);
     if (caller_decides) {
       const bool periodic[3] = {true, true, true};
@@ -197,6 +197,12 @@ TEST(CouplingCache, DecisionsOfACallerWithTheMovedBodiesSpheresOnlyAreBitwiseThe
   }
   // all 15 spheres at the first step, then grain 0's 3 at its 29 jumps
   EXPECT_EQ(moved.spheres_handed, 15 + 3 * (steps / period - 1));
+  // the last body deleted half-way (the body table shrinks): the same again
+  const SceneRun all_d = run_scene(0.1, steps, 0.37, period, true, true, false, true);
+  const SceneRun moved_d = run_scene(0.1, steps, 0.37, period, true, true, true, true);
+  for (std::size_t k = 0; k < all_d.force.size(); ++k) ASSERT_EQ(all_d.force[k], moved_d.force[k]) << "entry " << k;
+  for (int t = 0; t < steps; ++t) ASSERT_EQ(moved_d.rebuilt[t], all_d.rebuilt[t]) << "step " << t;
+  EXPECT_EQ(moved_d.rebuilt[steps / 2 + 1], all_d.rebuilt[steps / 2 + 1]);
 }
 
 TEST(CouplingCache, JitterBelowTheToleranceKeepsTheForceOnRestingGrains) {
