@@ -187,6 +187,7 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
   const double dx = u.dx();
   const int nlocal = atom->nlocal;
   int *mask = atom->mask;
+  core_.options() = options_;  // the cache test below and the decisions after it
 
   int ms_max = 0;
   if (ms_) {
@@ -293,7 +294,6 @@ void FixLbmCouple::gather_particles(const lbm::FluidContext &ctx) {
   const bool local = options_.cache_tolerance > 0.0 && !restore_flags_;
   std::vector<char> moved;
   if (local) {
-    core_.options() = options_;
     double length[3];
     for (int d = 0; d < 3; ++d) length[d] = static_cast<double>(std::llround(L[d] / dx));
     // per body: moved (any sphere), visible spheres
@@ -340,16 +340,12 @@ bool FixLbmCouple::hook_prepare_geometry(lbm::FluidContext &ctx) {
   // cache decisions are taken after that, in update_geometry
   if (restore_flags_) return true;
   gather_particles(ctx);
-  core_.options() = options_;
   prepared_ = true;
   return core_.prepare_geometry(ctx);
 }
 
 void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
-  if (!prepared_) {
-    gather_particles(ctx);
-    core_.options() = options_;
-  }
+  if (!prepared_) gather_particles(ctx);
   prepared_ = false;
   if (restore_flags_) {
     // first LBM step after read_restart: the solid nodes of the step before

@@ -115,8 +115,6 @@ class FixLbmCouple : public Fix {
   std::vector<double> f_now_, f_prev_, f_held_;  // 6 per index, SI
   bool have_prev_ = false;
   bool have_held_ = false;
-  // gathered data
-  std::vector<double> gbuf_;
   // stats (global, last LBM step)
   double stats_[kVectorSize] = {};
   double t_kernel_start_ = 0.0;
