@@ -53,21 +53,6 @@ int mirror_direction(int i, int dim_mask) {
 
 // ---- one rule per wall type ------------------------------------------------
 // Wall velocity u_w of face h seen by the fluid node at x (cell c), for the
-// Inline so that the row-wise face code vectorises it (navier_slip_velocity()).
-inline double navier_fit(double u1, double u2, double slip_length, double magic) {
-  // Quadratic u(n) = a0 + a1 n + a2 n^2 of the fluid (n = distance from the
-  // wall) through u1 = u(1/2), u2 = u(3/2) with the Navier condition a0 = b a1:
-  //   a1 = (9 u1 - u2) / (3 + 8 b),  a2 = 4 (u1 - (b + 1/2) a1).
-  // Half-way bounce-back with wall velocity u_w gives, for a parabola, a fluid
-  // wall value a0 = u_w - (16 Lambda - 3)/12 a2 (zero for Lambda = 3/16), so
-  // the wall velocity that yields a0 = b a1 is
-  //   u_w = b a1 + (16 Lambda - 3)/12 a2.
-  const double b = slip_length;
-  const double a1 = (9.0 * u1 - u2) / (3.0 + 8.0 * b);
-  const double a2 = 4.0 * (u1 - (b + 0.5) * a1);
-  return b * a1 + (16.0 * magic - 3.0) / 12.0 * a2;
-}
-
 // Ladd moving-wall term: kNoSlip 0, kMoving the given velocity, kNavierSlip
 // the slip velocity of the quadratic through the first two fluid nodes along
 // the normal (navier_slip_velocity()). u1: velocity at x.
@@ -89,7 +74,7 @@ void wall_velocity(const FaceBoundary &fb, int h, const NodeVelocity &node1, Nod
       const bool quad = node2(u2);
       for (int e = 0; e < 3; ++e)
         uw[e] = e == dg ? 0.0
-                        : (quad ? navier_fit(node1.u[e], u2[e], fb.slip_length, fb.bounce_back_magic)
+                        : (quad ? navier_slip_velocity(node1.u[e], u2[e], fb.slip_length, fb.bounce_back_magic)
                                 : navier_slip_velocity_linear(node1.u[e], fb.slip_length));
       return;
     }
@@ -120,72 +105,13 @@ inline double ladd_term(int i, double rho, const double uw[3]) {
   return 2.0 * kWeight[i] * rho * cuw / kCs2;
 }
 
-// Density and velocity u = (sum c_i f*_i - F/2)/rho from the post-collision
-// values of N consecutive nodes (post[i] + base: node 0's post slot of i), N a
-// multiple of 4. The additions run in the order of Lattice::moments() (i =
-// 0..18), and the terms with c_i = 0 are left out (adding c_i f_i = +-0
-// changes no sum; the products by +-1 are exact), so the values are those of
-// Lattice::moments() bit for bit. Explicit 4-wide vectors (GCC/Clang vector
-// extensions): the N nodes' accumulators stay in registers across the 19
-// population streams; the auto-vectoriser left this scalar with spills.
-using Vec4d = double __attribute__((vector_size(32)));
-using Vec4f = float __attribute__((vector_size(16)));
-
-template <class T>
-inline void load4(const T *p, Vec4d &v) {
-  if constexpr (std::is_same_v<T, double>) {
-    std::memcpy(&v, p, sizeof v);
-  } else {
-    Vec4f f;
-    std::memcpy(&f, p, sizeof f);
-    v = __builtin_convertvector(f, Vec4d);
-  }
-}
-
-template <int I, int V, class T>
-inline void accumulate_moments(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t base, Vec4d (&r)[V],
-                               Vec4d (&jx)[V], Vec4d (&jy)[V], Vec4d (&jz)[V]) {
-  if constexpr (I < kQ) {
-    const T *a = A + (post[I] + base);
-    for (int k = 0; k < V; ++k) {
-      Vec4d fi;
-      load4(a + 4 * k, fi);
-      fi += kWeight[I];
-      r[k] += fi;
-      if constexpr (kCx[I] > 0) jx[k] += fi;
-      if constexpr (kCx[I] < 0) jx[k] -= fi;
-      if constexpr (kCy[I] > 0) jy[k] += fi;
-      if constexpr (kCy[I] < 0) jy[k] -= fi;
-      if constexpr (kCz[I] > 0) jz[k] += fi;
-      if constexpr (kCz[I] < 0) jz[k] -= fi;
-    }
-    accumulate_moments<I + 1>(A, post, base, r, jx, jy, jz);
-  }
-}
-
-constexpr int kMomentChunk = 8;  // nodes per register block: 4 moments x 2 vectors
-
-template <int N, class T>
-inline void chunk_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t base, const double *force,
-                           double *rho, double *ux, double *uy, double *uz) {
-  static_assert(N % 4 == 0, "whole vectors");
-  constexpr int V = N / 4;
-  Vec4d r[V], jx[V], jy[V], jz[V];
-  for (int k = 0; k < V; ++k) r[k] = jx[k] = jy[k] = jz[k] = Vec4d{0.0, 0.0, 0.0, 0.0};
-  accumulate_moments<0>(A, post, base, r, jx, jy, jz);
-  for (int k = 0; k < V; ++k) {
-    if (force) {
-      jx[k] -= 0.5 * force[0];
-      jy[k] -= 0.5 * force[1];
-      jz[k] -= 0.5 * force[2];
-    }
-    const Vec4d inv = 1.0 / r[k];
-    const Vec4d u[3] = {jx[k] * inv, jy[k] * inv, jz[k] * inv};
-    std::memcpy(rho + 4 * k, &r[k], sizeof(Vec4d));
-    std::memcpy(ux + 4 * k, &u[0], sizeof(Vec4d));
-    std::memcpy(uy + 4 * k, &u[1], sizeof(Vec4d));
-    std::memcpy(uz + 4 * k, &u[2], sizeof(Vec4d));
-  }
+// Whether the m node types at t are all `type`: an OR reduction without an
+// early exit, which vectorises (the early-exit loop ran byte by byte and took
+// a fifth of the flume faces' time).
+inline bool all_of_type(const std::uint8_t *__restrict t, int m, std::uint8_t type) {
+  unsigned acc = 0;
+  for (int x = 0; x < m; ++x) acc |= static_cast<unsigned>(t[x] ^ type);
+  return acc == 0;
 }
 
 // Interior of a wall face (nodes whose links cross face f only), row-wise on
@@ -197,7 +123,8 @@ inline void chunk_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_
 // i, opp(i) and j: stored (shifted) values are copied as they are.
 template <class T>
 void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer, const int *dirs, int ndirs,
-                   const int in_lo[3], const int in_hi[3], const int (*mirror)[8], const double *force) {
+                   const int in_lo[3], const int in_hi[3], const int (*mirror)[8], const double *force,
+                   const WallCapture *capture) {
   const int d = f / 2;
   const std::uint8_t *type = lat.node_type();
   int lo[3], hi[3];
@@ -253,56 +180,70 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
         for (int x0 = 0; x0 < w; x0 += kRow) {
           const int m = std::min(kRow, w - x0);
           const std::ptrdiff_t cb = c0 + x0;
-          auto row_moments = [&](std::ptrdiff_t base, double *r, double (*j)[kRow]) {
-            int x = 0;
-            for (; x + kMomentChunk <= m; x += kMomentChunk)
-              chunk_velocity<kMomentChunk>(A, post, base + x, force, r + x, j[0] + x, j[1] + x, j[2] + x);
-            for (; x < m; ++x) {  // the rest of the row
-              double u[3];
-              lat.moments(static_cast<std::size_t>(base + x), force, r[x], u);
-              for (int e = 0; e < 3; ++e) j[e][x] = u[e];
+          // the common case, a row of fluid nodes: one vectorised loop
+          const bool all_fluid = all_of_type(t + x0, m, kFluid);
+          const double *rho1 = r1;
+          const double *uwr[3] = {uw[0], uw[1], uw[2]};
+          if (capture) {
+            // the kernel's capture of the last sweep (lbm_lattice.h, WallCapture):
+            // the values below, without re-reading the two layers
+            const std::size_t k0 = static_cast<std::size_t>(d == 1 ? z : y) * static_cast<std::size_t>(lat.nx()) +
+                                   static_cast<std::size_t>(lo[0] + x0);
+            rho1 = capture->rho.data() + k0;
+            if (navier) {
+              for (int x = 0; x < m; ++x) uw[d][x] = 0.0;
+              uwr[0] = capture->uw_x.data() + k0;
+              uwr[d == 1 ? 2 : 1] = capture->uw_t.data() + k0;
+            } else {
+              for (int e = 0; e < 3; ++e)
+                for (int x = 0; x < m; ++x) uw[e][x] = fb.wall_velocity[e];
             }
-          };
-          row_moments(cb, r1, j1);
-          if (navier) row_moments(cb + to2, r2, j2);
-          // the common case, a row of fluid nodes whose second nodes are fluid
-          // too: the quadratic fit for the whole row in one vectorised loop
-          bool all_fluid = true;
-          for (int x = 0; x < m && all_fluid; ++x) all_fluid = t[x0 + x] == kFluid;
-          bool plain = navier && all_fluid;
-          for (int x = 0; x < m && plain; ++x) plain = type[cb + x + to2] == kFluid;
-          if (plain) {
-            const double b = fb.slip_length, magic = fb.bounce_back_magic;
-            for (int e = 0; e < 3; ++e) {
-              if (e == d) {
-                for (int x = 0; x < m; ++x) uw[e][x] = 0.0;
-                continue;
+          } else {
+            // without a capture: the moments of both layers, the quadratic fit
+            // for the whole row where all second nodes are fluid too
+            const bool plain = navier && all_fluid && all_of_type(type + (cb + to2), m, kFluid);
+            auto row_moments = [&](std::ptrdiff_t base, double *r, double (*j)[kRow]) {
+              row_velocity(A, post, base, m, force, r, j[0], j[1], j[2]);
+            };
+            row_moments(cb, r1, j1);
+            if (navier) row_moments(cb + to2, r2, j2);
+            if (plain) {
+              const double b = fb.slip_length, magic = fb.bounce_back_magic;
+              for (int e = 0; e < 3; ++e) {
+                if (e == d) {
+                  for (int x = 0; x < m; ++x) uw[e][x] = 0.0;
+                  continue;
+                }
+                const double *__restrict u1 = j1[e];
+                const double *__restrict u2 = j2[e];
+                double *__restrict v = uw[e];
+                for (int x = 0; x < m; ++x) v[x] = navier_slip_velocity(u1[x], u2[x], b, magic);
               }
-              const double *__restrict u1 = j1[e];
-              const double *__restrict u2 = j2[e];
-              double *__restrict v = uw[e];
-              for (int x = 0; x < m; ++x) v[x] = navier_fit(u1[x], u2[x], b, magic);
+            }
+            for (int x = 0; x < m && !plain; ++x) {
+              const std::ptrdiff_t c = cb + x;
+              if (t[x0 + x] != kFluid) continue;
+              NodeVelocity n1{r1[x], {j1[0][x], j1[1][x], j1[2][x]}};
+              double v[3];
+              wall_velocity(fb, f, n1,
+                            [&](double u2[3]) {
+                              const std::uint8_t t2 = type[c + to2];
+                              double rr;
+                              if (t2 == kFluid) {
+                                for (int e = 0; e < 3; ++e) u2[e] = j2[e][x];
+                              } else if (t2 == kGhost) {
+                                lat.moments(static_cast<std::size_t>(c + to2), force, rr, u2);
+                              }
+                              return t2 == kFluid || t2 == kGhost;
+                            },
+                            v);
+              for (int e = 0; e < 3; ++e) uw[e][x] = v[e];
             }
           }
-          for (int x = 0; x < m && !plain; ++x) {
-            const std::ptrdiff_t c = cb + x;
-            if (t[x0 + x] != kFluid) continue;
-            NodeVelocity n1{r1[x], {j1[0][x], j1[1][x], j1[2][x]}};
-            double v[3];
-            wall_velocity(fb, f, n1,
-                          [&](double u2[3]) {
-                            const std::uint8_t t2 = type[c + to2];
-                            double rr;
-                            if (t2 == kFluid) {
-                              for (int e = 0; e < 3; ++e) u2[e] = j2[e][x];
-                            } else if (t2 == kGhost) {
-                              lat.moments(static_cast<std::size_t>(c + to2), force, rr, u2);
-                            }
-                            return t2 == kFluid || t2 == kGhost;
-                          },
-                          v);
-            for (int e = 0; e < 3; ++e) uw[e][x] = v[e];
-          }
+          const double *__restrict rr = rho1;
+          const double *__restrict ua = uwr[0];
+          const double *__restrict ub = uwr[1];
+          const double *__restrict uc = uwr[2];
           for (int k = 0; k < ndirs; ++k) {
             const int i = dirs[k];
             T *__restrict to = A + (pull[k] + cb);
@@ -310,15 +251,15 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
             const std::uint8_t *__restrict tt = t + x0;
             if (all_fluid) {  // no node to skip: one vectorised loop
               for (int x = 0; x < m; ++x) {
-                const double u[3] = {uw[0][x], uw[1][x], uw[2][x]};
-                to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, r1[x], u)));
+                const double u[3] = {ua[x], ub[x], uc[x]};
+                to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
               }
               continue;
             }
             for (int x = 0; x < m; ++x) {
               if (tt[x] != kFluid) continue;
-              const double u[3] = {uw[0][x], uw[1][x], uw[2][x]};
-              to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, r1[x], u)));
+              const double u[3] = {ua[x], ub[x], uc[x]};
+              to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
             }
           }
         }
@@ -327,14 +268,6 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
 }
 
 }  // namespace
-
-double navier_slip_velocity(double u1, double u2, double slip_length, double magic) {
-  return navier_fit(u1, u2, slip_length, magic);
-}
-
-double navier_slip_velocity_linear(double u1, double slip_length) {
-  return 2.0 * slip_length * u1 / (1.0 + 2.0 * slip_length);
-}
 
 void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6],
                            const double body_force[3]) {
@@ -346,6 +279,17 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
     any = any || wall[f];
   }
   if (!any) return;
+  // The kernel's captures of this face's first layers (lbm_lattice.h), looked
+  // up before any write: the per-link code below writes raw slots.
+  const WallCapture *captures[6];
+  for (int f = 0; f < 6; ++f) {
+    captures[f] = wall[f] ? lattice.wall_capture(f) : nullptr;
+    // a capture holds the rule's parameters of its set-up: they must be the face's
+    if (captures[f] && (captures[f]->navier != (faces.face[f].type == FaceType::kNavierSlip) ||
+                        (captures[f]->navier && (captures[f]->slip_length != faces.face[f].slip_length ||
+                                                 captures[f]->magic != faces.face[f].bounce_back_magic))))
+      captures[f] = nullptr;
+  }
   // Precomputed mirror directions for every (direction, crossed-dimension mask).
   int mirror[kQ][8];
   for (int i = 0; i < kQ; ++i)
@@ -375,7 +319,8 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
       in_hi[e] = wall[2 * e + 1] ? n[e] - 2 : n[e] - 1;
     }
     lattice.with_data([&](auto *A) {
-      face_interior(lattice, A, faces.face[f], f, layer, dirs, ndirs, in_lo, in_hi, mirror, body_force);
+      face_interior(lattice, A, faces.face[f], f, layer, dirs, ndirs, in_lo, in_hi, mirror, body_force,
+                    captures[f]);
     });
 
     int x[3];

@@ -63,10 +63,21 @@ void mark_wall_ghosts(Lattice &lattice, const BoxBoundaries &faces, const bool i
 // (the last term cancels the bounce-back wall offset for Lambda != 3/16).
 // Exact for any parabolic profile: slip-Poiseuille is reproduced to round-off
 // with TRT (any Lambda, given here) and with BGK (Lambda = (tau - 1/2)^2).
-double navier_slip_velocity(double u1, double u2, double slip_length, double magic = 3.0 / 16.0);
+// Inline: the walls' row loops and the kernel's wall capture vectorise it.
+inline double navier_slip_velocity(double u1, double u2, double slip_length, double magic = 3.0 / 16.0) {
+  // Quadratic u(n) = a0 + a1 n + a2 n^2 through u1, u2 with a0 = b a1; half-way
+  // bounce-back with wall velocity u_w gives, for a parabola, the fluid wall
+  // value a0 = u_w - (16 Lambda - 3)/12 a2, hence u_w below.
+  const double b = slip_length;
+  const double a1 = (9.0 * u1 - u2) / (3.0 + 8.0 * b);
+  const double a2 = 4.0 * (u1 - (b + 0.5) * a1);
+  return b * a1 + (16.0 * magic - 3.0) / 12.0 * a2;
+}
 // Node 2 may be owned fluid or a halo-filled ghost (kGhost; needs all 19
 // populations there, HaloMode::kAll). Fallback when node 2 is neither (linear
 // fit): u_w = 2 b u1 / (1 + 2 b).
-double navier_slip_velocity_linear(double u1, double slip_length);
+inline double navier_slip_velocity_linear(double u1, double slip_length) {
+  return 2.0 * slip_length * u1 / (1.0 + 2.0 * slip_length);
+}
 
 }  // namespace lbm

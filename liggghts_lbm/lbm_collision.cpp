@@ -31,12 +31,16 @@
 // loops have no per-direction branches and no multiplications by 0 or +-1.
 #include "lbm_collision.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
 #include <type_traits>
 #include <utility>
+#include <vector>
+
+#include "lbm_boundary.h"
 
 #if defined(__AVX__) || defined(__SSE2__)
 #include <immintrin.h>
@@ -505,6 +509,48 @@ long long find_nonfinite(const Lattice &lat) {
   return -1;
 }
 
+// The wall captures of row (y, z), which the sweep has just finished
+// (lbm_lattice.h, WallCapture): a face's first layer (and, for Navier slip,
+// its second) is read back from the post slots just written, while those
+// rows are in cache; post[i] + cell is node (0, y, z)'s post slot of i after
+// the sweep. Same moments (row_velocity) and Navier rule as the walls.
+template <class T>
+void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, int z, const double *force,
+                   std::vector<double> &scratch) {
+  const int nx = lat.nx();
+  for (WallCapture &c : lat.wall_captures()) {
+    const int d = c.face / 2, hi = c.face % 2;
+    const int n = d == 1 ? lat.ny() : lat.nz();
+    const int here = d == 1 ? y : z;
+    if (here != (hi ? n - 1 : (c.navier ? 1 : 0))) continue;
+    const int l1 = hi ? n - 1 : 0, l2 = hi ? n - 2 : 1;
+    const std::size_t k0 = static_cast<std::size_t>(d == 1 ? z : y) * static_cast<std::size_t>(nx);
+    scratch.resize(7 * static_cast<std::size_t>(nx));
+    double *ux = scratch.data(), *uy = ux + nx, *uz = uy + nx;
+    double *r2 = uz + nx, *vx = r2 + nx, *vy = vx + nx, *vz = vy + nx;
+    auto base = [&](int layer) {
+      return static_cast<std::ptrdiff_t>(d == 1 ? lat.cell(0, layer, z) : lat.cell(0, y, layer));
+    };
+    double *rho = c.rho.data() + k0;
+    row_velocity(A, post, base(l1), nx, force, rho, ux, uy, uz);
+    if (!c.navier) continue;
+    row_velocity(A, post, base(l2), nx, force, r2, vx, vy, vz);
+    const double *u1t = d == 1 ? uz : uy, *u2t = d == 1 ? vz : vy;
+    double *__restrict wx = c.uw_x.data() + k0;
+    double *__restrict wt = c.uw_t.data() + k0;
+    // the walls' rule (wall_velocity() in lbm_boundary.cpp): the quadratic
+    // fit where node 2 is fluid, the linear one where it is not (a grain or
+    // a blocked cell; node 2 is never a ghost, the block has >= 2 layers)
+    const std::uint8_t *__restrict t2 = lat.node_type() + base(l2);
+    const double b = c.slip_length, magic = c.magic;
+    for (int x = 0; x < nx; ++x)
+      wx[x] = t2[x] == kFluid ? navier_slip_velocity(ux[x], vx[x], b, magic) : navier_slip_velocity_linear(ux[x], b);
+    for (int x = 0; x < nx; ++x)
+      wt[x] = t2[x] == kFluid ? navier_slip_velocity(u1t[x], u2t[x], b, magic)
+                              : navier_slip_velocity_linear(u1t[x], b);
+  }
+}
+
 // One in-place sweep (lbm_lattice.h, phases): phase 0 reads A[i][x] and
 // writes A[opp(i)][x]; phase 1 reads A[opp(i)][x - c_i] and writes
 // A[i][x + c_i]. Either way node x reads and writes the same 19 slots and no
@@ -513,7 +559,7 @@ long long find_nonfinite(const Lattice &lat) {
 // every store of node x depends on all its loads, so no store can overtake a
 // load of the same slot).
 template <class T, class R, bool LES, int FORCE, bool BGK, bool BULK>
-void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *diag) {
+void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *force, StepDiagnostics *diag) {
   const int nx = lat.nx(), ny = lat.ny(), nz = lat.nz();
   const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
@@ -535,6 +581,8 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
   }
   const T *s[kQ];
   T *d[kQ];
+  const bool capture = !lat.wall_captures().empty();
+  std::vector<double> capture_scratch;
 
   for (int z = 0; z < nz; ++z) {
     for (int y = 0; y < ny; ++y) {
@@ -627,9 +675,11 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, StepDiagnostics *d
         }
         x = e;
       }
+      if (capture) capture_walls(lat, A, wr, y, z, force, capture_scratch);
     }
   }
   lat.flip_phase();
+  lat.set_wall_captures_valid();
 
   if (diag) {
     double m = 0, px = 0, py = 0, pz = 0, u2 = 0;
@@ -682,7 +732,7 @@ void run_kernel_any(Lattice &lat, const CollisionParams &p, StepDiagnostics *dia
   lat.with_data([&](auto *A) {
     using T = std::remove_pointer_t<decltype(A)>;
     using R = T;
-    run_kernel<T, R, LES, FORCE, BGK, BULK>(lat, A, make_consts<R>(p), diag);
+    run_kernel<T, R, LES, FORCE, BGK, BULK>(lat, A, make_consts<R>(p), p.force, diag);
   });
 }
 

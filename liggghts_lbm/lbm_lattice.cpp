@@ -4,6 +4,7 @@
 #include "lbm_lattice.h"
 
 #include <stdexcept>
+#include <utility>
 
 namespace lbm {
 
@@ -112,6 +113,26 @@ void Lattice::moments(std::size_t c, const double force[3], double &rho, double 
 void Lattice::set_equilibrium(std::size_t c, double rho, const double u[3]) {
   if (in_ghost_layer(c)) return;
   for (int i = 0; i < kQ; ++i) set_post(i, c, equilibrium(i, rho, u));
+}
+
+void Lattice::add_wall_capture(const WallCapture &c) {
+  if (c.face < 2 || c.face > 5) throw std::invalid_argument("lbm::Lattice: wall captures are for y and z faces");
+  const int d = c.face / 2;
+  if ((d == 1 ? ny_ : nz_) < (c.navier ? 2 : 1))
+    throw std::invalid_argument("lbm::Lattice: a wall capture needs the block's second layer along the normal");
+  WallCapture w = c;
+  const std::size_t n = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(d == 1 ? nz_ : ny_);
+  w.rho.assign(n, 1.0);
+  w.uw_x.assign(c.navier ? n : 0, 0.0);
+  w.uw_t.assign(c.navier ? n : 0, 0.0);
+  for (WallCapture &old : wall_captures_)
+    if (old.face == c.face) {
+      old = std::move(w);
+      wall_capture_valid_ = false;
+      return;
+    }
+  wall_captures_.push_back(std::move(w));
+  wall_capture_valid_ = false;
 }
 
 void compute_macroscopic(const Lattice &lattice, const double force[3], double *rho, double *ux, double *uy,

@@ -68,6 +68,25 @@ enum NodeType : std::uint8_t {
 // Storage precision of the populations (arithmetic is always double).
 enum class Precision { kDouble, kSingle };
 
+// Density and wall velocity of the first fluid layer next to a Navier-slip or
+// moving box face whose rows run along x (a y or z face), taken by the kernel
+// (lbm_collision.cpp) right after it has swept the face's second layer, while
+// those rows are still in cache, and used by the walls of the next step
+// (lbm_boundary.cpp) instead of re-reading 2 x 19 population rows per face
+// node. The values are those the walls would compute (the same moments of
+// the same post values, the same Navier rule), bit for bit.
+struct WallCapture {
+  int face = 2;                // 2..5: y lo, y hi, z lo, z hi
+  bool navier = false;         // Navier slip (wall velocity fitted) or moving wall (rho only)
+  double slip_length = 0.0;    // Navier: lattice units
+  double magic = 3.0 / 16.0;   // Navier: bounce-back magic parameter (FaceBoundary)
+  // per node of the face, index b * nx + x with b the face's other tangential
+  // coordinate (z for a y face, y for a z face)
+  std::vector<double> rho;     // density of layer 1
+  std::vector<double> uw_x;    // Navier: wall velocity along x
+  std::vector<double> uw_t;    // Navier: wall velocity along the other tangential axis
+};
+
 class Lattice {
  public:
   Lattice() = default;
@@ -118,6 +137,7 @@ class Lattice {
   void set_phase(int p) {
     phase_ = p & 1;
     ghost_posts_valid_ = false;
+    wall_capture_valid_ = false;
   }
   // Index into the population array of f*_j(c), the post-collision value of
   // the last step. Valid for owned cells in both phases and for ghost cells
@@ -168,7 +188,10 @@ class Lattice {
 
   // ---- unshifted population values
   double post(int j, std::size_t c) const { return raw(post_index(j, c)) + kWeight[j]; }
-  void set_post(int j, std::size_t c, double f) { set_raw(post_index(j, c), f - kWeight[j]); }
+  void set_post(int j, std::size_t c, double f) {
+    set_raw(post_index(j, c), f - kWeight[j]);
+    wall_capture_valid_ = false;
+  }
   void set_pull(int i, std::size_t c, double f) { set_raw(pull_index(i, c), f - kWeight[i]); }
   // post() of any cell, ghost cells in phase 0 from the ghost-post store
   // (filled by the full halo exchange; throws std::logic_error if it is not
@@ -207,6 +230,24 @@ class Lattice {
   const double *ghost_post(std::size_t c) const;
   void set_ghost_posts_valid(bool v) { ghost_posts_valid_ = v; }
 
+  // ---- wall captures (WallCapture): registered once by the solver; filled
+  // by every sweep, which then marks them valid. Valid means: the post values
+  // and node types are those of the last sweep. set_post(), set_equilibrium()
+  // and set_phase() clear it; code that changes post values or node types
+  // otherwise (raw writes through with_data() or node_type(), restart data)
+  // must call invalidate_wall_captures(). Writes to pull slots (walls, links,
+  // halo) leave it valid.
+  void add_wall_capture(const WallCapture &c);
+  std::vector<WallCapture> &wall_captures() { return wall_captures_; }
+  const WallCapture *wall_capture(int face) const {
+    if (!wall_capture_valid_) return nullptr;
+    for (const WallCapture &c : wall_captures_)
+      if (c.face == face) return &c;
+    return nullptr;
+  }
+  void set_wall_captures_valid() { wall_capture_valid_ = !wall_captures_.empty(); }
+  void invalidate_wall_captures() { wall_capture_valid_ = false; }
+
  private:
   std::size_t ghost_slab_offset(const int x[3]) const;
 
@@ -222,6 +263,8 @@ class Lattice {
   std::vector<double> ghost_posts_;                      // allocated on first use
   std::size_t slab_base_[6] = {};
   bool ghost_posts_valid_ = false;
+  std::vector<WallCapture> wall_captures_;
+  bool wall_capture_valid_ = false;
 };
 
 // Output helper (not for the hot loop): rho and u (as moments()) of every owned
@@ -229,6 +272,69 @@ class Lattice {
 // Any output pointer may be nullptr; force may be nullptr.
 void compute_macroscopic(const Lattice &lattice, const double force[3], double *rho, double *ux, double *uy,
                          double *uz);
+
+// Density and velocity u = (sum c_i f*_i - F/2)/rho of the m consecutive nodes
+// of a row from their post-collision values, A + post[i] + base being node 0's
+// post slot of direction i (typed array, T = float or double; force may be
+// nullptr). The additions run in the order of Lattice::moments() (i = 0..18)
+// with the terms c_i = 0 left out (adding c_i f_i = +-0 changes no sum; the
+// products by +-1 are exact), so the values are those of Lattice::moments()
+// bit for bit. One loop over the nodes with the 19 rows as restrict pointers,
+// which the compiler vectorises along x with the four sums in registers.
+template <class T>
+inline void row_velocity(const T *A, const std::ptrdiff_t *post, std::ptrdiff_t base, int m, const double *force,
+                         double *__restrict rho, double *__restrict ux, double *__restrict uy,
+                         double *__restrict uz) {
+  const T *__restrict p0 = A + (post[0] + base), *__restrict p1 = A + (post[1] + base);
+  const T *__restrict p2 = A + (post[2] + base), *__restrict p3 = A + (post[3] + base);
+  const T *__restrict p4 = A + (post[4] + base), *__restrict p5 = A + (post[5] + base);
+  const T *__restrict p6 = A + (post[6] + base), *__restrict p7 = A + (post[7] + base);
+  const T *__restrict p8 = A + (post[8] + base), *__restrict p9 = A + (post[9] + base);
+  const T *__restrict p10 = A + (post[10] + base), *__restrict p11 = A + (post[11] + base);
+  const T *__restrict p12 = A + (post[12] + base), *__restrict p13 = A + (post[13] + base);
+  const T *__restrict p14 = A + (post[14] + base), *__restrict p15 = A + (post[15] + base);
+  const T *__restrict p16 = A + (post[16] + base), *__restrict p17 = A + (post[17] + base);
+  const T *__restrict p18 = A + (post[18] + base);
+  const double fx = force ? 0.5 * force[0] : 0.0, fy = force ? 0.5 * force[1] : 0.0;
+  const double fz = force ? 0.5 * force[2] : 0.0;
+  static_assert(kCx[1] == 1 && kCx[2] == -1 && kCy[3] == 1 && kCy[4] == -1 && kCz[5] == 1 && kCz[6] == -1 &&
+                    kCx[7] == 1 && kCy[7] == 1 && kCx[8] == -1 && kCy[8] == -1 && kCx[9] == 1 && kCz[9] == 1 &&
+                    kCx[10] == -1 && kCz[10] == -1 && kCx[11] == 1 && kCz[11] == -1 && kCx[12] == -1 &&
+                    kCz[12] == 1 && kCy[13] == 1 && kCz[13] == 1 && kCy[14] == -1 && kCz[14] == -1 &&
+                    kCx[15] == 1 && kCy[15] == -1 && kCx[16] == -1 && kCy[16] == 1 && kCy[17] == 1 &&
+                    kCz[17] == -1 && kCy[18] == -1 && kCz[18] == 1,
+                "the sums below spell out the D3Q19 velocities of lbm_d3q19.h");
+#pragma GCC ivdep
+  for (int x = 0; x < m; ++x) {
+    const double f0 = double(p0[x]) + kWeight[0], f1 = double(p1[x]) + kWeight[1];
+    const double f2 = double(p2[x]) + kWeight[2], f3 = double(p3[x]) + kWeight[3];
+    const double f4 = double(p4[x]) + kWeight[4], f5 = double(p5[x]) + kWeight[5];
+    const double f6 = double(p6[x]) + kWeight[6], f7 = double(p7[x]) + kWeight[7];
+    const double f8 = double(p8[x]) + kWeight[8], f9 = double(p9[x]) + kWeight[9];
+    const double f10 = double(p10[x]) + kWeight[10], f11 = double(p11[x]) + kWeight[11];
+    const double f12 = double(p12[x]) + kWeight[12], f13 = double(p13[x]) + kWeight[13];
+    const double f14 = double(p14[x]) + kWeight[14], f15 = double(p15[x]) + kWeight[15];
+    const double f16 = double(p16[x]) + kWeight[16], f17 = double(p17[x]) + kWeight[17];
+    const double f18 = double(p18[x]) + kWeight[18];
+    double r = f0;
+    r += f1, r += f2, r += f3, r += f4, r += f5, r += f6, r += f7, r += f8, r += f9;
+    r += f10, r += f11, r += f12, r += f13, r += f14, r += f15, r += f16, r += f17, r += f18;
+    double jx = f1, jy = f3, jz = f5;
+    jx -= f2, jx += f7, jx -= f8, jx += f9, jx -= f10, jx += f11, jx -= f12, jx += f15, jx -= f16;
+    jy -= f4, jy += f7, jy -= f8, jy += f13, jy -= f14, jy -= f15, jy += f16, jy += f17, jy -= f18;
+    jz -= f6, jz += f9, jz -= f10, jz -= f11, jz += f12, jz += f13, jz -= f14, jz -= f17, jz += f18;
+    if (force) {
+      jx -= fx;
+      jy -= fy;
+      jz -= fz;
+    }
+    const double inv = 1.0 / r;
+    rho[x] = r;
+    ux[x] = jx * inv;
+    uy[x] = jy * inv;
+    uz[x] = jz * inv;
+  }
+}
 
 // Second-order equilibrium f_i^eq(rho, u) (Qian et al. 1992).
 inline double equilibrium(int i, double rho, const double u[3]) {

@@ -49,6 +49,23 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
   halo_ = std::make_unique<HaloExchange>(decomp_, HaloMode::kAll);
   if (!need_all_global) halo_inward_ = std::make_unique<HaloExchange>(decomp_, HaloMode::kInward);
   mark_wall_ghosts(lattice_, params_.faces, decomp_.is_global_face);
+  // The kernel captures the first layers of the Navier-slip and moving y and
+  // z faces for the walls (lbm_lattice.h, WallCapture): on the paper flume's
+  // Navier side walls the walls otherwise re-read 2 x 19 rows per face node
+  // (docs/performance.md). x faces (their rows cross the face) and blocks
+  // too thin along the normal keep the walls' own reads.
+  for (int f = 2; f < 6; ++f) {
+    const FaceBoundary &fb = params_.faces.face[f];
+    const bool navier = fb.type == FaceType::kNavierSlip;
+    if (!decomp_.is_global_face[f] || !(navier || fb.type == FaceType::kMoving)) continue;
+    if (decomp_.local_nodes[f / 2] < (navier ? 2 : 1)) continue;
+    WallCapture c;
+    c.face = f;
+    c.navier = navier;
+    c.slip_length = fb.slip_length;
+    c.magic = fb.bounce_back_magic;
+    lattice_.add_wall_capture(c);
+  }
   set_body_acceleration_si(params_.body_acceleration_si);
   double u0[3];
   for (int d = 0; d < 3; ++d) u0[d] = params_.units.velocity_to_lattice(params_.init_velocity_si[d]);
@@ -126,6 +143,8 @@ void FluidSolver::step() {
       halo_inward_->exchange(lattice_);
     const double t1 = MPI_Wtime();
     for (CouplingHook *h : hooks_) h->update_geometry(ctx);
+    // node types may have changed: the walls read the lattice itself
+    if (changes_any) lattice_.invalidate_wall_captures();
     const double t2 = MPI_Wtime();
     if (full) halo_->exchange(lattice_);
     const double t3 = MPI_Wtime();
@@ -396,6 +415,7 @@ std::vector<double> FluidSolver::gather_populations(int root, bool shifted) cons
 
 void FluidSolver::scatter_populations(const double *global, bool shifted) {
   Lattice &L = lattice_;
+  L.invalidate_wall_captures();
   const long long gnx = decomp_.global_nodes[0], gny = decomp_.global_nodes[1];
   for (int z = 0; z < L.nz(); ++z)
     for (int y = 0; y < L.ny(); ++y)

@@ -251,3 +251,62 @@ TEST(LbmFreeSlip, HalfChannelIsHalfPoiseuille) {
     EXPECT_LT(e, 1e-9);
   }
 }
+
+// The kernel's wall captures (lbm_lattice.h, WallCapture: density and Navier
+// wall velocity of the first layers of the Navier-slip and moving y and z
+// faces, taken during the sweep) give the walls' own values bit for bit:
+// two solvers from one state, the second one's captures invalidated before
+// every step (its walls then re-read the two layers), stay bitwise equal.
+// Navier faces with different slip lengths and magic parameters, a moving
+// lid, a general body force, LES and bulk viscosity, a non-uniform start and
+// non-fluid cells in the wall layers (rows that fall back to the walls' reads).
+TEST(LbmWallCapture, CapturedNavierAndMovingFacesAreTheWallsOwnValuesBitwise) {
+  const int nx = 19, ny = 9, nz = 11;
+  BoxBoundaries f;
+  f.face[2] = face(FaceType::kNavierSlip, 1.5);
+  f.face[3] = face(FaceType::kMoving);
+  f.face[3].wall_velocity[0] = 0.03;
+  f.face[3].wall_velocity[2] = -0.01;
+  f.face[4] = face(FaceType::kNavierSlip, 0.5);
+  f.face[5] = face(FaceType::kNavierSlip, 2.0);
+  f.face[5].bounce_back_magic = 0.25;
+  CollisionParams p;
+  p.tau = 0.56;
+  p.smagorinsky_cs = 0.1;
+  p.bulk_tau = 1.0;
+  p.force[0] = 2e-5;
+  p.force[1] = -3e-6;
+  p.force[2] = 1e-6;
+  Sim a(nx, ny, nz, f, p), b(nx, ny, nz, f, p);
+  for (Sim *s : {&a, &b}) {
+    for (int z = 0; z < nz; ++z)
+      for (int y = 0; y < ny; ++y)
+        for (int x = 0; x < nx; ++x) {
+          const double u[3] = {0.04 * std::sin(0.7 * x + 0.3 * z) * std::cos(0.5 * y),
+                               0.01 * std::cos(0.4 * x + 0.9 * z), 0.02 * std::sin(0.6 * y + 0.2 * x)};
+          s->lat.set_equilibrium(s->lat.cell(x, y, z), 1.0 + 0.002 * std::cos(x + 2.0 * y + 3.0 * z), u);
+        }
+    // non-fluid cells in layer 1 and 2 of the y lo face and in layer 2 of z lo
+    const int solid[3][3] = {{4, 0, 5}, {9, 1, 3}, {13, 4, 1}};
+    for (const auto &c : solid) s->lat.node_type(s->lat.cell(c[0], c[1], c[2])) = kSolid;
+  }
+  const std::size_t bytes = a.lat.population_bytes();
+  for (int step = 0; step < 40; ++step) {
+    b.lat.invalidate_wall_captures();
+    a.step();
+    b.step();
+    const bool same = a.lat.with_data([&](const auto *pa) {
+      return b.lat.with_data([&](const auto *pb) { return std::memcmp(pa, pb, bytes) == 0; });
+    });
+    ASSERT_TRUE(same) << "populations differ after step " << step + 1;
+    // the captured path was taken: after a sweep every captured face is valid
+    for (int face_index : {2, 3, 4, 5}) ASSERT_NE(a.lat.wall_capture(face_index), nullptr) << face_index;
+  }
+  // and the walls made a difference: the flow at the moving lid follows it
+  double rho, u[3];
+  a.lat.moments(a.lat.cell(7, ny - 1, 6), p.force, rho, u);
+  EXPECT_GT(u[0], 0.005);
+  // writing a post value invalidates the captures
+  a.lat.set_post(0, a.lat.cell(1, 1, 1), a.lat.post(0, a.lat.cell(1, 1, 1)));
+  EXPECT_EQ(a.lat.wall_capture(2), nullptr);
+}
