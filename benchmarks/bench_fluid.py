@@ -32,8 +32,9 @@ A measurement script (prints figures; not a test). It
      bandwidth limit and the fraction of it reached, the matching lbmpy MLUPS
      (trt*, trt_bulk -> lbmpy TRT; *les* -> lbmpy SRT+Smagorinsky; bgk ->
      lbmpy SRT) and the ratios ours / lbmpy. Bandwidth limit for a row of
-     precision p: inplace19 (double) / inplace19_f32 (single) GB/s divided by
-     their bytes per node (304 / 152 B); for drivers without those tests,
+     precision p: the faster of inplace19 / inplace19_nodes (double) or
+     inplace19_f32 / inplace19_nodes_f32 (single) GB/s (array by array, node
+     by node) divided by their bytes per node (304 / 152 B); for drivers without those tests,
      STREAM copy GB/s * 1.5 (STREAM counts 16 B per element, the hardware
      moves 24 with write-allocate) / (304 or 152 B). The limit used is
      printed, and a table of all lbmpy figures with the vector target used.
@@ -78,7 +79,9 @@ REPO = Path(__file__).resolve().parent.parent
 PRECISIONS = ("double", "single")
 NUMPY_DTYPE = {"double": "float64", "single": "float32"}
 BYTES_PER_NODE = {"double": 304, "single": 152}  # 19 populations read + written in place
-INPLACE_TEST = {"double": "inplace19", "single": "inplace19_f32"}
+# the in-place (AA) traffic array by array and node by node: the limit takes the faster (drivers before
+# the node-by-node tests have only the first)
+INPLACE_TESTS = {"double": ("inplace19", "inplace19_nodes"), "single": ("inplace19_f32", "inplace19_nodes_f32")}
 COPY_WRITE_ALLOCATE = 1.5  # STREAM copy counts 16 B per element, the hardware moves 24
 COPY_TESTS = ("copy", "stream_copy")  # the STREAM copy test, as drivers name it
 
@@ -188,10 +191,10 @@ def lbmpy_method_for(variant: str) -> str | None:
 
 def bandwidth_limit(stream: dict[str, dict], precision: str, sfx: str) -> tuple[float | None, str]:
     """(MLUPS limit, how it was obtained) for rows of this precision; sfx '' (wall) or '_cpu'."""
-    test = INPLACE_TEST[precision]
-    x = stream.get(test)
-    if x and x.get("bytes_per_node", 0) > 0 and x.get("GBps" + sfx):
-        gbps, bpn = x["GBps" + sfx], x["bytes_per_node"]
+    found = [(stream[t]["GBps" + sfx], stream[t]["bytes_per_node"], t) for t in INPLACE_TESTS[precision]
+             if stream.get(t) and stream[t].get("bytes_per_node", 0) > 0 and stream[t].get("GBps" + sfx)]
+    if found:
+        gbps, bpn, test = max(found)
         return gbps * 1e9 / bpn / 1e6, f"{test} {gbps:.2f} GB/s / {bpn:.0f} B"
     for name in COPY_TESTS:
         x = stream.get(name)

@@ -27,8 +27,10 @@
 //             directions, in chunks of 128 cells (the two-grid pattern), and
 //             (c) "inplace19" / "inplace19_f32": 19 arrays read and written
 //             back in place (the AA pattern: 2 x 19 x 8 resp. 4 bytes per
-//             node, no write-allocate). All ranks run concurrently;
-//             bandwidth is the sum.
+//             node, no write-allocate), array by array in chunks of 128
+//             cells, and "inplace19_nodes" / "inplace19_nodes_f32": the same
+//             node by node (19 streams at once, as a fused kernel). All
+//             ranks run concurrently; bandwidth is the sum.
 // Timing: a few warm-up steps, then --repeats repeats of as many steps (an
 // even number: whole AA pairs) as fit in --seconds; MLUPS of a repeat =
 // nodes * steps / (slowest rank's time); the median over repeats is printed.
@@ -291,6 +293,29 @@ void inplace19(T *const *a, std::size_t begin, std::size_t end) {
   }
 }
 
+// The same traffic node by node, as a fused kernel moves it: each node reads
+// its 19 values and writes them back (one loop over the cells, the 19 arrays
+// as restrict pointers, vectorised along the cells). On an AMD EPYC of family
+// 26 (AVX-512, 1 core, 2026-12-23) it moved 42.8 GB/s in double against 34.1
+// array by array, about what lbmpy's TRT kernel reached (44), and 29.5
+// against 35.2 in single: bench_fluid.py takes the faster of the two.
+template <class T>
+void inplace19_nodes(T *const *a, std::size_t begin, std::size_t end) {
+  T *__restrict a0 = a[0], *__restrict a1 = a[1], *__restrict a2 = a[2], *__restrict a3 = a[3];
+  T *__restrict a4 = a[4], *__restrict a5 = a[5], *__restrict a6 = a[6], *__restrict a7 = a[7];
+  T *__restrict a8 = a[8], *__restrict a9 = a[9], *__restrict a10 = a[10], *__restrict a11 = a[11];
+  T *__restrict a12 = a[12], *__restrict a13 = a[13], *__restrict a14 = a[14], *__restrict a15 = a[15];
+  T *__restrict a16 = a[16], *__restrict a17 = a[17], *__restrict a18 = a[18];
+  const T k = T(0.999999), e = T(1e-9);
+  for (std::size_t c = begin; c < end; ++c) {
+    a0[c] = a0[c] * k + e, a1[c] = a1[c] * k + e, a2[c] = a2[c] * k + e, a3[c] = a3[c] * k + e;
+    a4[c] = a4[c] * k + e, a5[c] = a5[c] * k + e, a6[c] = a6[c] * k + e, a7[c] = a7[c] * k + e;
+    a8[c] = a8[c] * k + e, a9[c] = a9[c] * k + e, a10[c] = a10[c] * k + e, a11[c] = a11[c] * k + e;
+    a12[c] = a12[c] * k + e, a13[c] = a13[c] * k + e, a14[c] = a14[c] * k + e, a15[c] = a15[c] * k + e;
+    a16[c] = a16[c] * k + e, a17[c] = a17[c] * k + e, a18[c] = a18[c] * k + e;
+  }
+}
+
 struct StreamResult {
   std::string test;
   double gbps;
@@ -340,12 +365,26 @@ std::vector<StreamResult> run_stream(const int N[3], int repeats) {
   // the in-place (AA) pattern: 19 arrays read and written back at the same
   // cells, no write-allocate traffic; double and float
   measure("inplace19", [&]() { inplace19(sp, begin, end); }, sweep_bytes, 2.0 * kQ * 8);
+  // node by node the 19 rows must not share cache sets: one block with the
+  // arrays cell_count apart, as the lattice stores them (separate large
+  // allocations all start at the same page offset)
+  AlignedBuf block(static_cast<std::size_t>(kQ) * cells);
+  double *bp[kQ];
+  for (int i = 0; i < kQ; ++i) bp[i] = block.p + static_cast<std::size_t>(i) * cells;
+  measure("inplace19_nodes", [&]() { inplace19_nodes(bp, begin, end); }, sweep_bytes, 2.0 * kQ * 8);
   {
     std::vector<float *> fp(kQ);
     for (int i = 0; i < kQ; ++i) fp[i] = reinterpret_cast<float *>(dp[i]);  // 2x the cells fit
     for (int i = 0; i < kQ; ++i)
       for (std::size_t c = 0; c < end; ++c) fp[i][c] = 1.0f;
     measure("inplace19_f32", [&]() { inplace19(fp.data(), begin, end); }, sweep_bytes / 2, 2.0 * kQ * 4);
+    std::vector<float *> fb(kQ);
+    for (int i = 0; i < kQ; ++i) {
+      fb[i] = reinterpret_cast<float *>(block.p) + static_cast<std::size_t>(i) * cells;
+      for (std::size_t c = 0; c < end; ++c) fb[i][c] = 1.0f;
+    }
+    measure("inplace19_nodes_f32", [&]() { inplace19_nodes(fb.data(), begin, end); }, sweep_bytes / 2,
+            2.0 * kQ * 4);
   }
 
   // classic STREAM copy / triad on three long arrays (~ same footprint)

@@ -51,6 +51,19 @@ namespace {
 
 constexpr int kChunk = 128;  // 19 rows of 128 doubles = 19.5 KiB: stays in L1
 
+// The plain kernel (no LES, force or bulk viscosity) as one fused loop with
+// the node state in registers, or as the two passes of the other variants.
+// Fused: 1.08x the two passes with AVX2 (docs/notes/2026-12-14-two-grid-fluid-
+// performance.md); 0.87x / 0.90x (double / single) with AVX-512 on an AMD
+// EPYC of family 26 (periodic 128^3, 1 core, 2026-12-23: 85 -> 97 and 153 ->
+// 170 MLUPS with the two passes, docs/notes/2026-12-23-walls-kernel-avx512.md).
+// Same values either way.
+#if defined(__AVX512F__)
+constexpr bool kFusedPlainKernel = false;
+#else
+constexpr bool kFusedPlainKernel = true;
+#endif
+
 // Body force variants: none, along x only (the flume's downslope drive: the
 // Guo terms of the 9 directions normal to x reduce to -3 w u.F), general.
 constexpr int kNoForce = 0, kForceX = 1, kForceGeneral = 2;
@@ -628,8 +641,9 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *forc
         }
         // Fused only without body force: with the Guo terms the fused loop
         // ran slower than the two passes (register pressure; interleaved
-        // A/B on the flume, docs/performance.md).
-        constexpr bool kFused = !LES && FORCE == kNoForce && !BULK;
+        // A/B on the flume, docs/performance.md); and only without AVX-512
+        // (kFusedPlainKernel).
+        constexpr bool kFused = kFusedPlainKernel && !LES && FORCE == kNoForce && !BULK;
         if constexpr (kFused) {
           if (diag)
             pass_collide<T, R, false, FORCE, false, false, true>(s, d, n, b, k);
