@@ -36,7 +36,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(REPO / "scripts"))
 
-from lbmdem.experiments.decks import Contact, _dem_header, _templates_block, flume_walls  # noqa: E402
+from lbmdem.experiments.decks import FLUME_SKIN, Contact, _dem_header, _templates_block, flume_walls  # noqa: E402
 from lbmdem.experiments.library import choose, filter_sizes, load_library, primes_above  # noqa: E402
 from lbmdem.machine import cpu_model, isa  # noqa: E402
 
@@ -151,7 +151,8 @@ def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, t
     LBM steps of EVERY DEM steps each, thermo output every LBM step of the timed run. grid "x": the ranks
     split the flume along x (the decks' processors line), "auto": LIGGGHTS' own choice (2 ranks: along z).
     precision: fix lbm/fluid's population precision."""
-    mats = _dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, Contact(), DT, 1.00448e-3, gravity())
+    # the paper flume decks' neighbour skin: FLUME_SKIN x their mean grain diameter 4.01793 mm
+    mats = _dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, Contact(), DT, FLUME_SKIN * 4.01793e-3, gravity())
     head = ([f"processors {ranks} 1 1"] if grid == "x" else []) + [
         "atom_style sphere", "atom_modify map array sort 0 0", "boundary p f f",
         "newton off", "communicate single vel yes", "units si"]

@@ -562,6 +562,11 @@ def flume_walls(W: float, H: float) -> str:
 # Ranks split the flume along its length only: LIGGGHTS' own choice for 2 ranks cuts the height
 # (the smaller cut), which puts the whole bed, its grains and links on one rank.
 FLUME_PROCESSORS = "* 1 1"
+# DEM neighbour skin of the flume decks, in mean grain diameters. LIGGGHTS rebuilds the lists when an
+# atom has moved half of it (neigh_modify delay 0, check yes), so it changes no contact, only the cost:
+# on the bench bed of 1000 grains (20 000 spheres, 2 ranks) 0.25 d kept 7.2 neighbours per sphere and
+# cost 1.01 s per 1000 DEM steps, 0.1 d 1.8 and 0.67 s (docs/performance.md, "The coupled flume step").
+FLUME_SKIN = 0.1
 
 
 def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: FluidSpec, slope: float,
@@ -665,7 +670,7 @@ label fill_done{tag}
                       f"shell mkdir restart\nrestart {ck} restart/flume.*.restart\n")
     deck = f"""# Flume: bedload transport of {what} (Zhang et al. 2023, section 3.1)
 # S = {slope:g}, {n_grains} grains, L = {L:g} m, W = {W:g} m, H = {H:g} m, dx = {fluid.dx:g} m, Sk = {fluid.shrink:g}
-{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, processors=FLUME_PROCESSORS)}
+{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, FLUME_SKIN * d_mean, gvec, processors=FLUME_PROCESSORS)}
 {walls}
 
 {fluid_fix}
@@ -689,7 +694,7 @@ run 1
     resume = f"""# Continues in.flume from one of its restart files:
 #   liggghts_lbm -in in.resume -var restart_file restart/flume.STEP.restart -var resume_tag STEP
 # (lbmdem experiments flume --resume FOLDER picks the newest complete one)
-{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, 0.25 * d_mean, gvec, restart="${restart_file}",
+{_dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, c, dt, FLUME_SKIN * d_mean, gvec, restart="${restart_file}",
              processors=FLUME_PROCESSORS)}
 {walls}
 
