@@ -24,13 +24,13 @@
 // are post values of fluid cells (owned, or ghosts filled by the halo /
 // periodic copy), so the result does not depend on the order of the faces.
 // The interior of each face (links crossing that face only) runs row-wise on
-// the typed array (face_interior), bit for bit the per-link values.
+// the typed array (face_interior), bit for bit the per-link values; on moving
+// and Navier y and z faces it takes node 1's density and the wall velocity
+// from the kernel's capture of the last sweep when that is valid
+// (lbm_lattice.h, WallCapture), the same values.
 #include "lbm_boundary.h"
 
 #include <algorithm>
-
-#include <cstring>
-#include <type_traits>
 
 namespace lbm {
 namespace {
