@@ -31,7 +31,6 @@
 // loops have no per-direction branches and no multiplications by 0 or +-1.
 #include "lbm_collision.h"
 
-#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
