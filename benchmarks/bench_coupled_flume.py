@@ -36,7 +36,9 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(REPO / "scripts"))
 
-from lbmdem.experiments.decks import FLUME_SKIN, Contact, _dem_header, _templates_block, flume_walls  # noqa: E402
+from lbmdem.experiments.decks import (FLUME_SKIN, Contact, FluidSpec, _dem_header, _templates_block,  # noqa: E402
+                                      flume_walls)
+from lbmdem.experiments.scales import flume_u_max, params  # noqa: E402
 from lbmdem.experiments.library import choose, filter_sizes, load_library, primes_above  # noqa: E402
 from lbmdem.machine import cpu_model, isa  # noqa: E402
 
@@ -44,7 +46,10 @@ L, W, H = 0.12, 10.5e-3, 0.15  # the paper flume [m]
 DX = 0.5e-3
 SLOPE = 0.05
 DT = 7.9e-6  # the shipped paper deck's DEM step
-EVERY = 10  # DEM steps per LBM step (u_max 0.5 m/s, ma 0.15 at dx 0.5 mm)
+# the paper flume decks' fluid at this slope (scales.py): u_max, ma and the bulk viscosity of bulk_tau 1
+_SPEC = FluidSpec(dx=DX, u_max=flume_u_max(params("paper", "flume"), SLOPE), mach=params("paper", "flume")["mach"],
+                  bulk_tau=params("paper", "flume")["bulk_tau"])
+EVERY = round(_SPEC.dt_lbm(DT) / DT)  # DEM steps per LBM step (6 at u_max 1.2 m/s, ma 0.2)
 PREP_DT = 1e-5  # the dry bed preparation's DEM step (contact time of the smallest grain / 29)
 BATCH = 60  # templates defined at a time (LIGGGHTS' template init grows like K^3, docs/templates.md)
 SETTLED_TOP = 0.14  # m: the highest sphere centre (grains jam between the side walls), below the 0.15 m lid
@@ -135,9 +140,10 @@ def prepare_bed(exe: str, cache: Path, n_grains: int, ranks: int) -> Path:
     return restart
 
 
-FLUID = ("fix lbm all lbm/fluid dx 0.0005 nu 1e-06 rho 1000 u_max 0.5 ma 0.15 "
+FLUID = (f"fix lbm all lbm/fluid dx 0.0005 nu 1e-06 rho 1000 u_max {_SPEC.u_max:g} ma {_SPEC.mach:g} "
          "boundary x periodic boundary y navier 0.00025 boundary zlo noslip boundary zhi freeslip "
-         "Cs 0.17 bulk_viscosity 0.000351617 gravity_from grav downslope x init_velocity {u0:g} 0 0")
+         f"Cs 0.17 bulk_viscosity {_SPEC.bulk_viscosity(DT):.6g} gravity_from grav downslope x "
+         "init_velocity {u0:g} 0 0")
 FLUID_COLS = [f"f_lbm[{k}]" for k in range(12, 19)]  # kernel halo walls geometry links after checks
 COUPLE_COLS = ["f_couple[7]", "f_couple[17]", "f_couple[18]", "f_couple[19]", "f_couple[20]", "f_couple[22]",
                "f_couple[23]", "f_couple[24]", "f_couple[25]"]

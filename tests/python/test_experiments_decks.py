@@ -183,3 +183,30 @@ def test_shipped_decks_find_their_templates(repo):
             assert path.is_file(), f"{deck}: {name}"
             n_files += 1
     assert n_files > 1000
+
+
+def test_shipped_paper_flume_decks_leave_mach_headroom(repo):
+    """The paper flume decks' dt_lbm, as fix lbm/fluid derives it from their ``u_max ... ma`` and DEM time
+    step, keeps the flow's measured peaks below the guard's default Mach 0.3: 1.31 m/s at S = 0.05 (the
+    1.0-1.2 s spin-up of the S0.05 Sk 0.7 run, where u_max 0.5 ma 0.15 stopped at Mach 0.30), scaled
+    with Chezy's sqrt(S) to the other slopes, times 1.3 for the peaks still to come."""
+    import math
+    import re
+
+    from lbmdem.experiments.scales import flume_u_max, params
+
+    p = params("paper", "flume")
+    assert flume_u_max(p, 0.05) == p["u_max"] and flume_u_max(params("quick", "flume"), 0.1) == 1.0
+    folders = sorted((repo / "inputs").glob("flume*/paper/S*"))
+    assert len(folders) == 16
+    cs = 1.0 / math.sqrt(3.0)
+    for folder in folders:
+        S = float(re.match(r"S([0-9.]+)_", folder.name).group(1))
+        for name in ("in.flume", "in.resume"):
+            text = (folder / name).read_text()
+            u_max, ma = map(float, re.search(r"u_max (\S+) ma (\S+)", text).groups())
+            dem_dt = float(re.search(r"^timestep (\S+)", text, re.M).group(1))
+            assert u_max == pytest.approx(flume_u_max(p, S)) and ma == p["mach"], folder
+            dt = decks.FluidSpec(dx=p["dx"], u_max=u_max, mach=ma).dt_lbm(dem_dt)
+            peak = 1.3 * 1.31 * math.sqrt(S / 0.05)
+            assert peak * dt / p["dx"] / cs < 0.3, f"{folder}: Mach {peak * dt / p['dx'] / cs:.3f} at {peak:.2f} m/s"

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from lbmdem.accuracy.settings import Settings
+from lbmdem.experiments.scales import params
 
 Record = dict[str, Any]
 
@@ -17,7 +18,7 @@ Record = dict[str, Any]
 PLAN_SCENES: dict[str, tuple[str, ...]] = {"settling": ("sphere_re2", "sphere_re10", "sphere_re30"),
                                            "flume": ("bed",)}
 # u_max [m/s] of the printed lines unless the user gives one: the experiments' (scales.py)
-DEFAULT_U_MAX = {"settling": 0.45, "flume": 0.5}
+DEFAULT_U_MAX = {k: float(params("paper", k)["u_max"]) for k in ("settling", "flume")}
 
 
 @dataclass

@@ -278,7 +278,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 def _flume_decks(args: argparse.Namespace) -> list[Any]:
     from lbmdem.experiments.decks import FluidSpec, flume_deck
-    from lbmdem.experiments.scales import params
+    from lbmdem.experiments.scales import flume_u_max, params
 
     p = params(args.scale, "flume")
     slopes = p["slopes"] if args.sweep else (args.slope,)
@@ -288,7 +288,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
     decks = []
     for S in slopes:
         sk = p["sk"] if args.sk is None else args.sk
-        fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=p["u_max"], mach=p["mach"],
+        fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=flume_u_max(p, S), mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
                        bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
                        precision=_precision(args, p))

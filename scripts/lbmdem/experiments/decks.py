@@ -680,7 +680,8 @@ region fill block 0 {L:g} 0 {W:g} 0 {H:g} units box
 {insert(0)}
 {integrate}
 {fl.couple_fix()}
-thermo_style custom step atoms ke cpu
+# largest fluid speed [m/s] and Mach number (docs/fix_lbm_fluid.md, "Output info"): the guard stops at 0.3
+thermo_style custom step atoms ke cpu f_lbm[5] f_lbm[6]
 thermo {max(eb * 10, 1)}
 run 1
 {dumps}
@@ -702,7 +703,8 @@ run 1
 
 {integrate}
 {fl.couple_fix()}
-thermo_style custom step atoms ke cpu
+# largest fluid speed [m/s] and Mach number (docs/fix_lbm_fluid.md, "Output info"): the guard stops at 0.3
+thermo_style custom step atoms ke cpu f_lbm[5] f_lbm[6]
 thermo {max(eb * 10, 1)}
 {dumps}
 {checkpoint}run {steps + 1} upto

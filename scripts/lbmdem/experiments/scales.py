@@ -8,6 +8,7 @@ for what each reduction does to the numbers.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 SCALES: dict[str, dict[str, dict[str, Any]]] = {
@@ -20,7 +21,11 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
                      "bulk_tau": 1.0, "mass_conserving": True},
         "flume": {"n_grains": 1000, "L": 0.12, "W": 10.5e-3, "H": 0.15, "dx": 0.5e-3, "sim_time": 40.0,
                   "t_average_from": 10.0, "max_uses": 2, "sk": 0.70, "slopes": (0.03, 0.035, 0.04, 0.045, 0.05, 0.06),
-                  "u_max": 0.5, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "mass_conserving": True,
+                  # u_max at S = u_max_slope, scaled by Chezy's U ~ sqrt(S) (flume_u_max): the shipped deck at
+                  # u_max 0.5 ma 0.15 met 1.31 m/s (Mach 0.36) by t = 1.15 s, 3x its plane-averaged speed; at 1.2,
+                  # ma 0.2 the guard's Mach 0.3 is 1.83 m/s (docs/experiments.md, "Flow speed and Mach number")
+                  "u_max": 1.2, "u_max_slope": 0.05, "mach": 0.2, "cs": 0.17, "bulk_tau": 1.0,
+                  "mass_conserving": True,
                   # single-precision populations: bed shear stress and velocity equal to double to 2e-5 from
                   # tau 0.523 to 0.5008, the same stability limits (docs/accuracy_map.md, "Precision")
                   "precision": "single",
@@ -52,6 +57,14 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
 GLASS_SPHERES: dict[str, float] = {k: SCALES["paper"]["flume"][k] for k in ("sphere_diameter", "sphere_rho")}
 for _entries in SCALES.values():
     _entries["repose"].update(GLASS_SPHERES)
+
+
+def flume_u_max(p: dict[str, Any], slope: float) -> float:
+    """The flume's u_max [m/s] at this slope: the scale's ``u_max``, scaled by Chezy's U = C sqrt(R_h S)
+    from ``u_max_slope`` where the scale gives one (the paper flume, rounded to 0.01 m/s), else the scale's
+    value as it is."""
+    ref = p.get("u_max_slope")
+    return round(float(p["u_max"]) * math.sqrt(slope / float(ref)), 2) if ref else float(p["u_max"])
 
 
 def params(scale: str, experiment: str) -> dict[str, Any]:
