@@ -7,7 +7,7 @@ decks run; --precision double for the other)
 with a packed bed of grains of the shipped library (multisphere_templates/) at rest on its floor.
 The bed is prepared once by a dry DEM run until it is at rest (about 5 minutes for 1000 grains on 2
 cores) and cached as a LIGGGHTS restart file; every configuration then reads it, adds fix lbm/fluid and
-fix lbm/couple and times a few hundred LBM steps (10 DEM sub-steps each) after a spin-up, against
+fix lbm/couple and times a few hundred LBM steps (the decks' DEM sub-steps each: 6 at u_max 1.2 m/s, ma 0.2) after a spin-up, against
 the fluid alone on the same lattice in the same run (no lbm/couple, the bed still in the DEM).
 
     python3 benchmarks/bench_coupled_flume.py [--ranks 1 2] [--sk 0.7 0] [--cache-tol 0 0.5]
@@ -327,7 +327,7 @@ def main() -> None:
                       f"{dem_ms:6.2f} " + " ".join(f"{ph[p]:8.2f}" for p in phases)
                       + f" {flag:6.2f} {refill:6.2f} {search:6.2f} {rebuilt_mean:7.1f}", flush=True)
                 print("BENCH " + json.dumps(rec), flush=True)
-    print("step ms = LIGGGHTS loop time per LBM step (10 DEM sub-steps included); fluid = the same fluid fix on the "
+    print(f"step ms = LIGGGHTS loop time per LBM step ({EVERY} DEM sub-steps included); fluid = the same fluid fix on the "
           "same lattice without grains; DEM = the bed without fluid; phases = fix lbm/fluid's timers (slowest rank): "
           "geometry = lbm/couple's gather + flagging + refill, links = Bouzidi links + momentum exchange; flag, refill "
           "= lbm/couple's own timers, search = the link search (q, lever arms) within links; rebuilt = bodies rebuilt per "

@@ -8,6 +8,7 @@
   experiments transport   --runs DIR... [--sphere-runs DIR...] --c-star C --repose-deg A --sphere-repose-deg B
   experiments analyse     repose|settling|flume DIR...
   experiments pipeline    SCANS_DIR [--scale quick] [--run]
+  experiments status      RUN_DIR...
   experiments cost        [--mlups X] [--us-per-sphere-step Y | --log LOG]
 
 Decks go to inputs/<experiment>/<scale>/ unless --out is given (glass spheres:
@@ -303,6 +304,22 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
     return decks
 
 
+def cmd_status(args: argparse.Namespace) -> int:
+    from lbmdem.experiments.status import format_status, run_status
+
+    worst = 0
+    for d in args.dirs:
+        try:
+            st = run_status(d)
+        except FileNotFoundError as e:
+            print(f"{d}: not a deck folder ({e})", file=sys.stderr)
+            worst = 2
+            continue
+        print(format_status(st, args.np))
+        worst = max(worst, 1 if st.errors else 0)
+    return worst
+
+
 def cmd_flume(args: argparse.Namespace) -> int:
     from lbmdem.experiments.pipelines import analyse_flume
     from lbmdem.experiments.scales import params
@@ -596,6 +613,11 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--run", action="store_true")
     p.add_argument("--np", type=int, default=1)
     p.set_defaults(func=cmd_pipeline)
+
+    p = sub.add_parser("status", help="where a run stands: step, speed, time to go, Mach, newest restart")
+    p.add_argument("dirs", nargs="+", help="deck folders (with deck.json) of runs in progress or stopped")
+    p.add_argument("--np", type=int, default=2, help="MPI ranks named in the resume command it prints")
+    p.set_defaults(func=cmd_status)
 
     p = sub.add_parser("cost", help="paper-scale cost (core-hours) from measured step times")
     p.add_argument("--mlups", type=float, help="LBM speed, MLUPS per core (default docs/performance.md, else 5)")

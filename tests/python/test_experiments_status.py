@@ -1,0 +1,79 @@
+"""lbmdem experiments status: a run's progress, speed, Mach and restart read from its folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import pytest
+
+from lbmdem.experiments.cli import build_parser_for_pipeline
+from lbmdem.experiments.status import format_status, read_segments, run_status
+
+LOG = """LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0)
+  dt_lbm = 4.74e-05 s = 6 DEM step(s)
+    Step    Atoms         KinEng            CPU         lbm[5]         lbm[6]
+       1     3760  4.7042593e-12              0  1.1610346e-05  1.9064004e-06
+    6330     7600  0.00056479081      16.859923     0.27925619    0.045853425
+Loop time of 16.86 on 2 procs for 6329 steps with 7600 atoms
+    Step    Atoms         KinEng            CPU         lbm[5]         lbm[6]
+   12000    20000  0.0015129858              0     0.52362265     0.08597801
+WARNING: something LIGGGHTS says between two thermo lines
+   18000    20000  0.0012498634           21.0     0.91        0.1500
+mpirun: Forwarding signal 18 to job
+   24000    20000  0.0012498634           42.0     0.80        0.1300
+"""
+
+
+def _folder(tmp_path, log: str, restarts=(6000, 12000, 18000)):
+    d = tmp_path / "run"
+    (d / "restart").mkdir(parents=True)
+    (d / "deck.json").write_text(json.dumps({"folder": ".", "input": "in.flume", "steps": 60000, "dt": 1e-5,
+                                             "meta": {"experiment": "flume"}}))
+    (d / "in.flume").write_text("fix lbm all lbm/fluid dx 0.0005 nu 1e-06 mach_limit 0.25\n")
+    for s in restarts:
+        (d / "restart" / f"flume.{s}.restart").write_bytes(b"x")
+    (d / "log.flume").write_text(log)
+    return d
+
+
+def test_thermo_tables_survive_interleaved_lines():
+    seg = read_segments(LOG)
+    assert [len(s.rows) for s in seg] == [2, 3]
+    assert seg[1].column("f_lbm[6]") == [0.08597801, 0.15, 0.13] and seg[1].column("Step") == [12000, 18000, 24000]
+
+
+def test_status_of_a_run_in_progress(tmp_path):
+    st = run_status(_folder(tmp_path, LOG))
+    assert st.step == 24000 and st.sim_time == pytest.approx(0.24) and st.fraction == pytest.approx(0.4)
+    assert st.every == 6
+    # the last table: 12000 DEM steps = 2000 LBM steps in 42 s
+    assert st.ms_per_lbm_step == pytest.approx(21.0)
+    assert st.hours_to_go == pytest.approx(36000 / 6 * 21.0 / 3.6e6)
+    assert (st.max_mach, st.max_mach_step, st.last_mach, st.max_speed) == (0.15, 18000, 0.13, 0.91)
+    assert st.mach_limit == 0.25
+    # 18000 is complete (a later step was printed), so is every older one
+    assert st.restart is not None and st.restart[0] == 18000
+    assert st.state.startswith("running") and not st.errors
+    text = format_status(st, 2)
+    assert "60 % of it" in text and "--resume" in text and "t = 0.240 s of 0.6 s" in text
+
+
+def test_status_of_a_stopped_run(tmp_path, capsys):
+    err = ("ERROR: Fix lbm/fluid: max Mach number 0.30388498 (speed 1.1104308 m/s) at LBM step 13100 "
+           "exceeds the limit 0.3 (mach_limit)")
+    d = _folder(tmp_path, LOG + err + "\n", restarts=(6000, 24000))
+    old = time.time() - 7200
+    os.utime(d / "log.flume", (old, old))
+    st = run_status(d)
+    assert st.state == "stopped with an error" and st.errors == [err]
+    # 24000 is the last printed step, so its restart file may be incomplete
+    assert st.restart is not None and st.restart[0] == 6000
+    p = build_parser_for_pipeline()
+    ns = p.parse_args(["status", str(d)])
+    assert ns.func(ns) == 1
+    out = capsys.readouterr().out
+    assert "stopped with an error" in out and "max Mach number 0.30388498" in out
+    ns = p.parse_args(["status", str(tmp_path / "nothing")])
+    assert ns.func(ns) == 2
