@@ -770,6 +770,7 @@ struct LinkSlots {
 struct LinkPassParams {
   double rw;
   bool gi, mass_fix;
+  bool mass_sum;  // mass_fix summed over the fluid instead of each node's rest population
 };
 
 // The population pass over runs of links of one body and one direction
@@ -780,8 +781,10 @@ struct LinkPassParams {
 template <class T, int P, class Chunk>
 long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
                     const LinkCache *const *body_links, const Body *bodies, const LinkPassParams &pp, double *force,
-                    double *torque) {
+                    double *torque, double &excess) {
   long long fallbacks = 0;
+  const bool local_fix = pp.mass_fix && !pp.mass_sum;
+  double excess_sum = 0.0;
   // The populations of a link are scattered: fetch them kAhead links ahead
   // (without: 2.1x slower; 6, 12 and 24 ahead within 10 %).
   constexpr std::uint32_t kAhead = 12;
@@ -790,7 +793,7 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
     prefetch_read(sl.a + sl.post(ib, r.cf));
     prefetch_write(sl.a + sl.pull(i, r.cf));
     prefetch_read(sl.a + (r.q < 0.5 ? sl.post(ib, r.cf + sl.nbr[i]) : sl.post(i, r.cf)));
-    if (pp.mass_fix) prefetch_write(sl.a + sl.pull(0, r.cf));
+    if (local_fix) prefetch_write(sl.a + sl.pull(0, r.cf));
   };
   const std::size_t nch = chunks.size();
   if (nch) {
@@ -820,7 +823,7 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
         prefetch_read(a + post_ib + cp);
         prefetch_write(a + pull_i + cp);
         prefetch_read(a + (rp.q < 0.5 ? post_ib2 : post_i) + cp);
-        if (pp.mass_fix) prefetch_write(a + pull_0 + cp);
+        if (local_fix) prefetch_write(a + pull_0 + cp);
       } else if (next) {
         const std::uint32_t k = next->begin + (l + kAhead - ch.end);
         if (k < next->end) prefetch(body_links[next->body][k]);
@@ -849,9 +852,11 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
       }
       a[pull_i + cf] = static_cast<T>(val - wi);
       // the rest population of the fluid node (read only by that node's own pull) absorbs the excess mass
-      if (pp.mass_fix) {
+      if (local_fix) {
         T &rest = a[pull_0 + cf];
         rest = static_cast<T>(static_cast<double>(rest) + -(val - fout - mw));
+      } else if (pp.mass_sum) {
+        excess_sum += val - fout - mw;
       }
       // Momentum exchange: F = (c_ib - u_w) fout - (c_i - u_w) val, c_ib = -c_i,
       // with the reference state w_i rho0 taken out of both populations: this
@@ -878,6 +883,7 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
       torque[3 * b + d] = Tq[d];
     }
   }
+  excess = excess_sum;
   return fallbacks;
 }
 
@@ -889,7 +895,8 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
 void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[]) {
   Lattice &lat = ctx.lattice;
   const LinkPassParams pp{options_.rho_wall, options_.galilean_correction,
-                          options_.mass_conserving && options_.interpolated};
+                          options_.mass_conserving && options_.interpolated,
+                          options_.mass_global && options_.mass_conserving && options_.interpolated};
   const int nb = static_cast<int>(std::min(cache_.size(), bodies_.size()));
   chunks_.clear();
   std::vector<const LinkCache *> body_links(static_cast<std::size_t>(nb), nullptr);
@@ -906,11 +913,33 @@ void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t 
     using S = std::remove_pointer_t<decltype(a)>;
     if (phase == 0)
       return link_pass(LinkSlots<S, 0>{a, n, nbr}, chunks_, body_links.data(), bodies_.data(), pp, force_.data(),
-                       torque_.data());
+                       torque_.data(), link_excess_);
     return link_pass(LinkSlots<S, 1>{a, n, nbr}, chunks_, body_links.data(), bodies_.data(), pp, force_.data(),
-                     torque_.data());
+                     torque_.data(), link_excess_);
   });
   stats_.fallbacks += fallbacks;
+}
+
+long long ParticleCoupling::fluid_nodes(const Lattice &lat) const {
+  long long nf = 0;
+  const std::uint8_t *type = lat.node_type();
+  const std::size_t n = lat.cell_count();
+  for (std::size_t c = 0; c < n; ++c) nf += type[c] == kFluid;
+  return nf;
+}
+
+void ParticleCoupling::remove_mass_uniformly(Lattice &lat, double per_node) const {
+  if (per_node == 0.0) return;
+  // the rest population's pull slot is the cell's own slot in both phases
+  // (lbm_lattice.h); a pull-slot write, so the wall captures stay valid
+  const std::uint8_t *type = lat.node_type();
+  const std::size_t n = lat.cell_count();
+  const std::size_t rest = lat.pull_index(0, 0);
+  lat.with_data([&](auto *a) {
+    using S = std::remove_pointer_t<decltype(a)>;
+    for (std::size_t c = 0; c < n; ++c)
+      if (type[c] == kFluid) a[rest + c] = static_cast<S>(static_cast<double>(a[rest + c]) - per_node);
+  });
 }
 
 void ParticleCoupling::size_for(const Lattice &lat) {
@@ -1027,6 +1056,12 @@ void ParticleCoupling::before_collide(FluidContext &ctx) {
   geometry_done_ = false;
   const auto t0 = Clock::now();
   links(ctx);
+  if (options_.mass_global && options_.mass_conserving && options_.interpolated) {
+    // the mass the links added this step, taken off every fluid node of the box alike
+    double v[2] = {link_excess_, static_cast<double>(fluid_nodes(ctx.lattice))};
+    if (sum_over_ranks_) sum_over_ranks_(v, 2);
+    if (v[1] > 0.0) remove_mass_uniformly(ctx.lattice, v[0] / v[1]);
+  }
   timing_.links += seconds_since(t0);
   ++timing_.steps;
 

@@ -45,6 +45,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "coupling_geometry.h"
@@ -82,6 +83,14 @@ struct CouplingOptions {
   // the interpolation's momentum. Local, hence independent of the domain
   // decomposition; the momentum exchange is unchanged. See docs/coupling.md.
   bool mass_conserving = false;
+  // With mass_conserving: the links' excess is not taken off each node's rest
+  // population but summed over the fluid (this rank: link_excess(); the caller
+  // reduces it over ranks and calls remove_mass_uniformly()), so the fluid
+  // keeps its mass while each link node behaves as plain Bouzidi. The local
+  // form turns rest mass into momentum along c_i at nodes whose flow leaves
+  // several far walls (q >= 1/2) and can pump such a node up to the Mach
+  // limit (docs/coupling.md, "Limitations").
+  bool mass_global = false;
   // Geometry cache: a body's solid nodes, links, q values and lever arms are
   // rebuilt only when one of its sphere centres moved by more than this many
   // dx since they were built (translation and rotation both move them), or a
@@ -138,6 +147,16 @@ class ParticleCoupling : public CouplingHook {
   // the view, or a centre that moved beyond the tolerance). Cleared by
   // set_particles().
   void set_moved_bodies(std::vector<char> moved);
+  // mass_global: the mass the links of this step added on this rank (lattice
+  // units, sum over links of val - fout - m_w), and its removal: `per_node` is
+  // taken off the rest population (pull slot) of every owned fluid node.
+  double link_excess() const { return link_excess_; }
+  long long fluid_nodes(const Lattice &lat) const;
+  void remove_mass_uniformly(Lattice &lat, double per_node) const;
+  // Sum over the ranks, in place (fix lbm/couple: MPI_Allreduce); the default
+  // leaves the values as they are (one rank). before_collide() uses it for the
+  // mass_global removal: the box's link excess over the box's fluid nodes.
+  void set_sum_over_ranks(std::function<void(double *values, int n)> sum) { sum_over_ranks_ = std::move(sum); }
   // One current sphere against its body's view: true if the body is not
   // built, the view has no sphere of this id and radius, or the centre moved
   // beyond the tolerance (minimum image in periodic dimensions; length: the
@@ -235,6 +254,8 @@ class ParticleCoupling : public CouplingHook {
   bool has_moved_ext_ = false;
   std::vector<double> force_, torque_;
   CouplingStats stats_;
+  double link_excess_ = 0.0;  // mass_global: this step's link excess on this rank (lattice units)
+  std::function<void(double *, int)> sum_over_ranks_;
   CouplingTiming timing_;
 
   std::vector<Instance> inst_;

@@ -86,7 +86,11 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
     } else if (std::strcmp(k, "galilean") == 0) {
       options_.galilean_correction = yesno(v);
     } else if (std::strcmp(k, "mass_conserving") == 0) {
-      options_.mass_conserving = yesno(v);
+      // global: the links' excess mass is taken off the whole fluid, not off each link node (docs/coupling.md)
+      options_.mass_global = std::strcmp(v, "global") == 0;
+      if (!options_.mass_global && std::strcmp(v, "yes") != 0 && std::strcmp(v, "no") != 0)
+        fail_all(std::string("Fix lbm/couple: mass_conserving expects yes, no or global, got ") + v);
+      options_.mass_conserving = options_.mass_global || std::strcmp(v, "yes") == 0;
     } else if (std::strcmp(k, "geometry_tolerance") == 0) {
       char *end = nullptr;
       options_.cache_tolerance = std::strtod(v, &end);
@@ -116,6 +120,7 @@ FixLbmCouple::FixLbmCouple(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, a
   }
   if (fluid_id_.empty()) fail_all("Fix lbm/couple: keyword 'fluid FLUIDFIX_ID' is required");
   core_.options() = options_;
+  core_.set_sum_over_ranks([this](double *v, int n) { MPI_Allreduce(MPI_IN_PLACE, v, n, MPI_DOUBLE, MPI_SUM, world); });
 
   grow_arrays(atom->nmax);
   atom->add_callback(0);

@@ -162,9 +162,10 @@ struct DragResult {
 // give (only shortens the run; the steady state does not depend on it).
 inline DragResult zick_homsy_drag(int L, double a, double tau, double g, int max_steps, double tol = 1e-8,
                                   const double centre_offset[3] = nullptr, double k_guess = 0.0,
-                                  bool mass_conserving = false) {
+                                  int mass_mode = 0) {  // mass_conserving: 0 no, 1 yes, 2 global
   Sim s(L, L, L, tau);
-  s.cpl.options().mass_conserving = mass_conserving;
+  s.cpl.options().mass_conserving = mass_mode != 0;
+  s.cpl.options().mass_global = mass_mode == 2;
   s.set_force(g, 0, 0);
   if (k_guess > 0.0) {
     const double phi = 4.0 / 3.0 * M_PI * a * a * a / (double(L) * L * L);

@@ -1,8 +1,9 @@
 // Mass conservation of the particle links (docs/coupling.md, "Limitations"):
 // linear Bouzidi interpolation leaks mass through a static pack of small
-// spheres in a driven flow; `mass_conserving` (the node's rest population
-// absorbs each link's excess) conserves it to round-off and keeps the
-// interpolation's accuracy (Couette exact, Zick-Homsy drag within 3 %).
+// spheres in a driven flow; `mass_conserving yes` (the node's rest population
+// absorbs each link's excess) and `global` (the box's fluid nodes share it)
+// conserve it to round-off and keep the interpolation's accuracy (Couette
+// exact, Zick-Homsy drag within 3 %).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -15,12 +16,13 @@ namespace {
 
 // mean fluid density change over `steps` of a static pack of 20 five-sphere bodies
 // (r 0.85-1.85 dx, like Sk-shrunk gravel constituents) in a driven periodic 16^3 box
-double pack_density_drift(bool mass_conserving, int steps) {
+double pack_density_drift(int mass_mode, int steps) {  // 0 no, 1 yes, 2 global
   const int L = 16;
   lbm::CollisionParams cp = cpltest::Sim::collision(0.5005);
   cp.smagorinsky_cs = 0.17;
   cpltest::Sim s(L, L, L, cp);
-  s.cpl.options().mass_conserving = mass_conserving;
+  s.cpl.options().mass_conserving = mass_mode != 0;
+  s.cpl.options().mass_global = mass_mode == 2;
   s.set_force(2e-6, 0, 0);
   std::vector<lbm::coupling::Sphere> sp;
   std::vector<lbm::coupling::Body> bodies;
@@ -41,12 +43,14 @@ double pack_density_drift(bool mass_conserving, int steps) {
 }  // namespace
 
 TEST(CouplingMass, BouzidiLeaksMassConservingLinksDoNot) {
-  const double leak = pack_density_drift(false, 1500);
-  const double fixed = pack_density_drift(true, 1500);
-  std::printf("[ RESULT ] static pack, 1500 steps: relative fluid mass change Bouzidi %.3e, mass_conserving %.3e\n", leak,
-              fixed);
+  const double leak = pack_density_drift(0, 1500);
+  const double fixed = pack_density_drift(1, 1500);
+  const double global = pack_density_drift(2, 1500);
+  std::printf("[ RESULT ] static pack, 1500 steps: relative fluid mass change Bouzidi %.3e, mass_conserving yes %.3e, "
+              "global %.3e\n", leak, fixed, global);
   EXPECT_GT(std::fabs(leak), 2e-4);  // the leak this option exists for
   EXPECT_LT(std::fabs(fixed), lbm_test::bound(1e-12, 5e-8));
+  EXPECT_LT(std::fabs(global), lbm_test::bound(1e-12, 5e-8));
 }
 
 TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {
@@ -54,10 +58,13 @@ TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {
   const int L = static_cast<int>(std::lround(6.0 / std::cbrt(3.0 * zh.phi / (4.0 * M_PI))));
   const double a = L * std::cbrt(3.0 * zh.phi / (4.0 * M_PI));
   const double k0 = cpltest::kStokesStart;
-  const cpltest::DragResult plain = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, false);
-  const cpltest::DragResult mc = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, true);
-  std::printf("[ RESULT ] Zick-Homsy phi=%.3f: K Bouzidi %.4f, mass_conserving %.4f, ZH %.3f\n", zh.phi, plain.K, mc.K,
-              zh.K);
+  const cpltest::DragResult plain = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, 0);
+  const cpltest::DragResult mc = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, 1);
+  const cpltest::DragResult gl = cpltest::zick_homsy_drag(L, a, 0.8, 1e-6, 40000, 1e-5, nullptr, k0, 2);
+  std::printf("[ RESULT ] Zick-Homsy phi=%.3f: K Bouzidi %.4f, mass_conserving yes %.4f, global %.4f, ZH %.3f\n", zh.phi,
+              plain.K, mc.K, gl.K, zh.K);
   EXPECT_NEAR(mc.K / zh.K, 1.0, 0.03);
   EXPECT_NEAR(mc.K / plain.K, 1.0, 0.01);
+  EXPECT_NEAR(gl.K / zh.K, 1.0, 0.03);
+  EXPECT_NEAR(gl.K / plain.K, 1.0, 0.01);
 }

@@ -194,9 +194,11 @@ def restart_deck(tmp_path: Path, name: str, restart: Path, processors: str, run:
     return path
 
 
-@pytest.mark.parametrize("multisphere,precision", [(False, "double"), (True, "double"), (False, "single")],
-                         ids=["sphere", "multisphere", "sphere_single_precision"])
-def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path, multisphere, precision):
+@pytest.mark.parametrize("multisphere,precision,couple",
+                         [(False, "double", None), (True, "double", None), (False, "single", None),
+                          (True, "double", "shrink 0 buoyancy yes mass_conserving global")],
+                         ids=["sphere", "multisphere", "sphere_single_precision", "multisphere_mass_global"])
+def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path, multisphere, precision, couple):
     # the body sits on the centre of the box: it straddles the x split (2 ranks)
     # and the x and y splits (4 ranks).
     restart = None
@@ -214,7 +216,8 @@ def test_mpi_1_2_4_ranks_agree_with_body_straddling_ranks(liggghts_lbm, tmp_path
     for np_, procs in [(1, "1 1 1"), (2, "2 1 1"), (4, "2 2 1")]:
         d = tmp_path / f"np{np_}"
         d.mkdir()
-        deck = (restart_deck(d, "deck.in", restart, procs, run=1000, thermo=250) if multisphere else
+        deck = (restart_deck(d, "deck.in", restart, procs, run=1000, thermo=250,
+                             **({"couple": couple} if couple else {})) if multisphere else
                 write_deck(d, "deck.in", run=1000, thermo=250, processors=procs,
                            fluid=FLUID + ("" if precision == "double" else f" precision {precision}")))
         res[np_] = run_thermo(liggghts_lbm, deck, np_)
@@ -316,6 +319,7 @@ def test_per_atom_dump_has_force_and_torque(liggghts_lbm, tmp_path):
     ("refill foo", "refill expects eq or eq+neq"),
     ("bogus 1", "unknown keyword bogus"),
     ("buoyancy maybe", "expected yes or no"),
+    ("mass_conserving local", "mass_conserving expects yes, no or global"),
 ])
 def test_input_guards(liggghts_lbm, tmp_path, couple, msg):
     deck = write_deck(tmp_path, "bad.in", run=10, couple=couple)

@@ -207,6 +207,8 @@ def test_shipped_paper_flume_decks_leave_mach_headroom(repo):
             u_max, ma = map(float, re.search(r"u_max (\S+) ma (\S+)", text).groups())
             dem_dt = float(re.search(r"^timestep (\S+)", text, re.M).group(1))
             assert u_max == pytest.approx(flume_u_max(p, S)) and ma == p["mach"], folder
+            # the node-local mass fix (`yes`) pumped a bed pore node to the guard (docs/coupling.md, "Limitations")
+            assert re.search(r"^fix couple .* mass_conserving global", text, re.M), folder
             dt = decks.FluidSpec(dx=p["dx"], u_max=u_max, mach=ma).dt_lbm(dem_dt)
             peak = 1.3 * 1.31 * math.sqrt(S / 0.05)
             assert peak * dt / p["dx"] / cs < 0.3, f"{folder}: Mach {peak * dt / p['dx'] / cs:.3f} at {peak:.2f} m/s"

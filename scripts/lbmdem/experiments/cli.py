@@ -165,7 +165,7 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
                 folder = out / study / f"dx{dx * 1e3:g}mm_sk{sk:g}" / e.name
                 fl = _planned(args, "settling",
                               FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"], bulk_tau=_bulk_tau(args, p),
-                                        mass_conserving=bool(p.get("mass_conserving", False)),
+                                        mass_conserving=p.get("mass_conserving", False),
                                         precision=_precision(args)), float(e.template.d_o))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
@@ -291,7 +291,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         sk = p["sk"] if args.sk is None else args.sk
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=flume_u_max(p, S), mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
-                       bulk_tau=_bulk_tau(args, p), mass_conserving=bool(p.get("mass_conserving", False)),
+                       bulk_tau=_bulk_tau(args, p), mass_conserving=p.get("mass_conserving", False),
                        precision=_precision(args, p))
         fl = _planned(args, "flume", fl, p["sphere_diameter"] if args.spheres else MEAN_D_O)
         folder = out / f"S{S:g}_sk{fl.shrink:g}"

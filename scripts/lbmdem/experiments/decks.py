@@ -413,8 +413,9 @@ class FluidSpec:
     # bulk relaxation time (lattice units) of Dellar (2001); 0 = the collision's own bulk viscosity (2/3) nu.
     # 1.0 damps the sound waves that otherwise feed the contact instability of light particles (docs/coupling.md)
     bulk_tau: float = 0.0
-    # lbm/couple mass_conserving: Bouzidi links that conserve mass (docs/coupling.md, "Limitations")
-    mass_conserving: bool = False
+    # lbm/couple mass_conserving: Bouzidi links that conserve mass (docs/coupling.md, "Limitations"): False / "no",
+    # True / "yes" (each link node's rest population takes its excess) or "global" (the whole fluid takes it)
+    mass_conserving: bool | str = False
     # population storage of fix lbm/fluid: "double" (the fix's default) or "single" (float storage and
     # arithmetic, 1.7-2.2x faster; settling and drag equal to 1e-5, docs/lbm_core.md "Precision")
     precision: str = "double"
@@ -459,8 +460,9 @@ class FluidSpec:
 
     def couple_fix(self) -> str:
         extra = "" if self.interpolation == "bouzidi" else f" interpolation {self.interpolation}"
-        if self.mass_conserving and self.interpolation == "bouzidi":
-            extra += " mass_conserving yes"
+        mode = {True: "yes", False: "", "yes": "yes", "no": "", "global": "global"}[self.mass_conserving]
+        if mode and self.interpolation == "bouzidi":
+            extra += f" mass_conserving {mode}"
         if self.geometry_tolerance is not None:
             extra += f" geometry_tolerance {self.geometry_tolerance:g}"
         return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes{extra}"

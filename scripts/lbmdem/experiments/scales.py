@@ -25,7 +25,9 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
                   # u_max 0.5 ma 0.15 met 1.31 m/s (Mach 0.36) by t = 1.15 s, 3x its plane-averaged speed; at 1.2,
                   # ma 0.2 the guard's Mach 0.3 is 1.83 m/s (docs/experiments.md, "Flow speed and Mach number")
                   "u_max": 1.2, "u_max_slope": 0.05, "mach": 0.2, "cs": 0.17, "bulk_tau": 1.0,
-                  "mass_conserving": True,
+                  # the links' excess mass off the whole fluid: "yes" (each link node) pumped a bed pore node
+                  # up to the Mach guard at t = 1.0 s (docs/coupling.md, "Limitations")
+                  "mass_conserving": "global",
                   # single-precision populations: bed shear stress and velocity equal to double to 2e-5 from
                   # tau 0.523 to 0.5008, the same stability limits (docs/accuracy_map.md, "Precision")
                   "precision": "single",
@@ -45,7 +47,7 @@ SCALES: dict[str, dict[str, dict[str, Any]]] = {
                      "bulk_tau": 1.0, "mass_conserving": True},
         "flume": {"n_grains": 120, "L": 0.042, "W": 10.5e-3, "H": 0.06, "dx": 0.5e-3, "sim_time": 2.0,
                   "t_average_from": 1.0, "max_uses": 2, "sk": 0.70, "slopes": (0.06, 0.08, 0.10),
-                  "u_max": 1.0, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "mass_conserving": True,
+                  "u_max": 1.0, "mach": 0.15, "cs": 0.17, "bulk_tau": 1.0, "mass_conserving": "global",
                   "precision": "single",
                   "sphere_diameter": 4.0e-3,
                   "sphere_rho": 2500.0},
