@@ -50,6 +50,8 @@ DT = 7.9e-6  # the shipped paper deck's DEM step
 _SPEC = FluidSpec(dx=DX, u_max=flume_u_max(params("paper", "flume"), SLOPE), mach=params("paper", "flume")["mach"],
                   bulk_tau=params("paper", "flume")["bulk_tau"])
 EVERY = round(_SPEC.dt_lbm(DT) / DT)  # DEM steps per LBM step (6 at u_max 1.2 m/s, ma 0.2)
+MASS_MODE = {True: "yes", "yes": "yes", "global": "global"}[params("paper", "flume")["mass_conserving"]]  # the decks'
+
 PREP_DT = 1e-5  # the dry bed preparation's DEM step (contact time of the smallest grain / 29)
 BATCH = 60  # templates defined at a time (LIGGGHTS' template init grows like K^3, docs/templates.md)
 SETTLED_TOP = 0.14  # m: the highest sphere centre (grains jam between the side walls), below the 0.15 m lid
@@ -178,7 +180,7 @@ def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, t
     if fluid and tol is not None:
         cols += FLUID_COLS
     if sk is not None:
-        body.append(f"fix couple all lbm/couple fluid lbm shrink {sk:g} buoyancy yes mass_conserving yes"
+        body.append(f"fix couple all lbm/couple fluid lbm shrink {sk:g} buoyancy yes mass_conserving {MASS_MODE}"
                     + ("" if tol is None else f" geometry_tolerance {tol:g}"))
         cols += ["f_couple[1]", "f_couple[3]"] + (COUPLE_COLS if tol is not None else [])
     body += [f"thermo_style custom {' '.join(cols)}", "thermo_modify format float %.10g norm no lost ignore",
