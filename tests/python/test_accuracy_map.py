@@ -155,6 +155,7 @@ def test_plan_prints_fix_lines_that_liggghts_accepts(quick_map, liggghts_lbm: Pa
     lines = [l for l in p.stdout.split("\n") if not l.startswith("#")]
     text = "\n".join(lines)
     assert "fix lbm all lbm/fluid" in text and "fix couple all lbm/couple fluid lbm" in text
+    assert "mass_conserving global" in text  # a flume's resting bed needs the global form (docs/coupling.md)
     fluid = text.replace("boundary ...  # your scene's walls and drive",
                          "boundary x periodic boundary y periodic boundary z noslip")
     deck = f"""{dem_preamble("p p f", (0.012, 0.012, 0.016), 0.004, 1e-5)}

@@ -207,7 +207,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if tau_user < 0.51 and p.settings.cs == 0:
         print("# WARNING: at tau < 0.51 without LES the stability map's bed flow stops (tau 0.5016); add Cs 0.1-0.17 "
               "(docs/accuracy_map.md, \"Stability map\")")
-    for line in planner.keyword_lines(p.settings, diameter, u_max, nu=args.nu):
+    lines = planner.keyword_lines(p.settings, diameter, u_max, nu=args.nu)
+    if args.scene == "flume" and "mass_conserving yes" in lines[-1]:
+        # the map measured the node-local form; a flume with a resting bed needs the global one
+        print("# mass_conserving global as the flume decks (the map's runs used yes: the node-local form can pump a "
+              "bed pore node to the Mach guard, docs/coupling.md \"Limitations\")")
+        lines[-1] = lines[-1].replace("mass_conserving yes", "mass_conserving global")
+    for line in lines:
         print(line)
     return 0 if p.meets_target else 3
 
