@@ -84,9 +84,10 @@ struct CouplingOptions {
   // decomposition; the momentum exchange is unchanged. See docs/coupling.md.
   bool mass_conserving = false;
   // With mass_conserving: the links' excess is not taken off each node's rest
-  // population but summed over the fluid (this rank: link_excess(); the caller
-  // reduces it over ranks and calls remove_mass_uniformly()), so the fluid
-  // keeps its mass while each link node behaves as plain Bouzidi. The local
+  // population but summed over the box (link_excess() on this rank, summed by
+  // set_sum_over_ranks()'s function) and taken off every fluid node alike in
+  // before_collide(), so the fluid keeps its mass while each link node
+  // behaves as plain Bouzidi. The local
   // form turns rest mass into momentum along c_i at nodes whose flow leaves
   // several far walls (q >= 1/2) and can pump such a node up to the Mach
   // limit (docs/coupling.md, "Limitations").
