@@ -131,3 +131,23 @@ def test_interrupted_flume_run_resumes_to_the_uninterrupted_result(tmp_path, lig
     assert a["t"][-1] == b["t"][-1] and np.array_equal(a["ids"], b["ids"])
     np.testing.assert_array_equal(a["x"][-1], b["x"][-1])
     np.testing.assert_array_equal(a["v"][-1], b["v"][-1])
+
+
+def test_seed_gives_another_realization(tmp_path):
+    """--seed N changes the insertion seeds of the flume, settling and repose decks; seed 1 keeps the primes the
+    shipped decks were written with (base + 1 onwards), and neighbouring seeds never share them."""
+    import re
+
+    from lbmdem.experiments.library import primes_above
+
+    fl = decks.FluidSpec(dx=1e-3, shrink=0.0, u_max=0.5, bulk_tau=1.0)
+    seeds = {}
+    for seed in (1, 2, 3):
+        d = decks.flume_deck(tmp_path / f"s{seed}", [], fl, 0.05, n_grains=6, L=0.03, W=0.011, H=0.05,
+                             sim_time=0.004, sphere_diameter=4e-3, rho_s=2500.0, seed=seed)
+        seeds[seed] = re.findall(r"insert/pack seed (\d+)", d.input.read_text())
+    assert seeds[1] == [str(p) for p in primes_above(67867967 + 1, 1)]
+    assert len({s[0] for s in seeds.values()}) == 3
+    assert decks.run_seeds(100, 2, 3) == primes_above(101, 4)[1:]
+    with pytest.raises(ValueError):
+        decks.run_seeds(100, 0, 1)

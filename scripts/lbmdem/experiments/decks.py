@@ -72,6 +72,15 @@ class Deck:
         return cls(folder, folder / d["input"], int(d["steps"]), float(d["dt"]), d.get("dumps", {}), d.get("meta", {}))
 
 
+def run_seeds(base: int, seed: int, n: int) -> list[int]:
+    """n prime LIGGGHTS seeds of realization `seed` (1, 2, ...). Seed 1 gives the primes above base + 1;
+    each further seed starts one prime later, so two seeds never give the same list (base + seed alone
+    gave the same primes for neighbouring seeds)."""
+    if seed < 1:
+        raise ValueError(f"seed must be >= 1, got {seed}")
+    return primes_above(base + 1, n + seed - 1)[seed - 1:]
+
+
 def _materials(n_types: int, c: Contact) -> str:
     def pairs(v: float, vw: float | None = None) -> str:
         vals = []
@@ -298,7 +307,7 @@ def repose_deck(folder: str | Path, library: Sequence[LibraryEntry], n_grains: i
     steps_settle = int(math.ceil(settle_time / dt))
     every = max(int(round(dump_every_s / dt)), 1)
     thermo_every = max(every // 5, 1)
-    s = primes_above(32452843 + seed, n_stages)
+    s = run_seeds(32452843, seed, n_stages)
     # pour in stages, the funnel following the growing apex (drop height ~ 2 d_o)
     stage_lines = []
     orient = "" if spheres else " orientation random"
@@ -521,7 +530,7 @@ def settling_deck(folder: str | Path, entry: LibraryEntry, fluid: FluidSpec, box
     steps = int(math.ceil(sim_time / dt))
     every = max(int(round(dump_every_s / dt)), 1)
     tblock, info = _templates_block(folder, [entry], [(0, 1)], ntry=200000)
-    s = primes_above(49979687 + seed, 1)
+    s = run_seeds(49979687, seed, 1)
     r = 0.25 * float(t.d_o)
     deck = f"""# Settling of one multisphere grain in still water (Zhang et al. 2023, section 2.3)
 # grain {entry.name}: d_o = {float(t.d_o) * 1e3:.3f} mm, S_f = {entry.S_f:.3f}; dx = {fluid.dx * 1e3:g} mm, Sk = {fluid.shrink:g}
@@ -601,7 +610,7 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
     b = navier_slip if navier_slip is not None else 0.5 * fluid.dx
-    s = primes_above(67867967 + seed, max(len(batches), 1))
+    s = run_seeds(67867967, seed, max(len(batches), 1))
     eb = max(int(round(dump_body_every_s / dt)), 1)
     ea = eb * max(int(round(dump_atom_every_s / dump_body_every_s)), 1)  # sphere dumps coincide with body dumps
     props = [("cid", "id_multisphere", 1), ("ctype", "clumptype", 1), ("cx", "xcm", 3), ("cv", "vcm", 3),
