@@ -37,7 +37,7 @@ REPO = HERE.parent
 sys.path.insert(0, str(REPO / "scripts"))
 
 from lbmdem.experiments.decks import (FLUME_SKIN, Contact, FluidSpec, _dem_header, _templates_block,  # noqa: E402
-                                      flume_walls)
+                                      flume_walls, mass_conserving_keyword)
 from lbmdem.experiments.scales import flume_u_max, params  # noqa: E402
 from lbmdem.experiments.library import choose, filter_sizes, load_library, primes_above  # noqa: E402
 from lbmdem.machine import cpu_model, isa  # noqa: E402
@@ -50,7 +50,7 @@ DT = 7.9e-6  # the shipped paper deck's DEM step
 _SPEC = FluidSpec(dx=DX, u_max=flume_u_max(params("paper", "flume"), SLOPE), mach=params("paper", "flume")["mach"],
                   bulk_tau=params("paper", "flume")["bulk_tau"])
 EVERY = round(_SPEC.dt_lbm(DT) / DT)  # DEM steps per LBM step (6 at u_max 1.2 m/s, ma 0.2)
-MASS_MODE = {True: "yes", "yes": "yes", "global": "global"}[params("paper", "flume")["mass_conserving"]]  # the decks'
+MASS_MODE = mass_conserving_keyword(params("paper", "flume")["mass_conserving"])  # the decks'
 
 PREP_DT = 1e-5  # the dry bed preparation's DEM step (contact time of the smallest grain / 29)
 BATCH = 60  # templates defined at a time (LIGGGHTS' template init grows like K^3, docs/templates.md)

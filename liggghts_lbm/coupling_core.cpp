@@ -895,8 +895,7 @@ long long link_pass(const LinkSlots<T, P> &sl, const std::vector<Chunk> &chunks,
 void ParticleCoupling::link_populations(FluidContext &ctx, const std::ptrdiff_t nbr[]) {
   Lattice &lat = ctx.lattice;
   const LinkPassParams pp{options_.rho_wall, options_.galilean_correction,
-                          options_.mass_conserving && options_.interpolated,
-                          options_.mass_global && options_.mass_conserving && options_.interpolated};
+                          options_.mass_conserving && options_.interpolated, mass_removed_globally()};
   const int nb = static_cast<int>(std::min(cache_.size(), bodies_.size()));
   chunks_.clear();
   std::vector<const LinkCache *> body_links(static_cast<std::size_t>(nb), nullptr);
@@ -1056,7 +1055,7 @@ void ParticleCoupling::before_collide(FluidContext &ctx) {
   geometry_done_ = false;
   const auto t0 = Clock::now();
   links(ctx);
-  if (options_.mass_global && options_.mass_conserving && options_.interpolated) {
+  if (mass_removed_globally()) {
     // the mass the links added this step, taken off every fluid node of the box alike
     double v[2] = {link_excess_, static_cast<double>(fluid_nodes(ctx.lattice))};
     if (sum_over_ranks_) sum_over_ranks_(v, 2);

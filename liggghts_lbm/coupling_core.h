@@ -84,7 +84,7 @@ struct CouplingOptions {
   // decomposition; the momentum exchange is unchanged. See docs/coupling.md.
   bool mass_conserving = false;
   // With mass_conserving: the links' excess is not taken off each node's rest
-  // population but summed over the box (link_excess() on this rank, summed by
+  // population but summed over the box (this rank's links, summed by
   // set_sum_over_ranks()'s function) and taken off every fluid node alike in
   // before_collide(), so the fluid keeps its mass while each link node
   // behaves as plain Bouzidi. The local
@@ -148,12 +148,6 @@ class ParticleCoupling : public CouplingHook {
   // the view, or a centre that moved beyond the tolerance). Cleared by
   // set_particles().
   void set_moved_bodies(std::vector<char> moved);
-  // mass_global: the mass the links of this step added on this rank (lattice
-  // units, sum over links of val - fout - m_w), and its removal: `per_node` is
-  // taken off the rest population (pull slot) of every owned fluid node.
-  double link_excess() const { return link_excess_; }
-  long long fluid_nodes(const Lattice &lat) const;
-  void remove_mass_uniformly(Lattice &lat, double per_node) const;
   // Sum over the ranks, in place (fix lbm/couple: MPI_Allreduce); the default
   // leaves the values as they are (one rank). before_collide() uses it for the
   // mass_global removal: the box's link excess over the box's fluid nodes.
@@ -237,6 +231,14 @@ class ParticleCoupling : public CouplingHook {
   };
 
   void size_for(const Lattice &lat);  // flag arrays and block extents for this lattice
+  // mass_global with Bouzidi links: the links' excess (link_excess_, sum over
+  // this rank's links of val - fout - m_w) is taken off every owned fluid
+  // node's rest population (pull slot), `per_node` each
+  bool mass_removed_globally() const {
+    return options_.mass_global && options_.mass_conserving && options_.interpolated;
+  }
+  long long fluid_nodes(const Lattice &lat) const;
+  void remove_mass_uniformly(Lattice &lat, double per_node) const;
   void select_bodies(const FluidContext &ctx);  // moved / dirty per body, view_ = the spheres to flag
   void build_instances(const FluidContext &ctx);
   void flag(FluidContext &ctx);

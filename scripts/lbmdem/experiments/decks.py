@@ -469,12 +469,18 @@ class FluidSpec:
 
     def couple_fix(self) -> str:
         extra = "" if self.interpolation == "bouzidi" else f" interpolation {self.interpolation}"
-        mode = {True: "yes", False: "", "yes": "yes", "no": "", "global": "global"}[self.mass_conserving]
-        if mode and self.interpolation == "bouzidi":
+        mode = mass_conserving_keyword(self.mass_conserving)
+        if mode != "no" and self.interpolation == "bouzidi":
             extra += f" mass_conserving {mode}"
         if self.geometry_tolerance is not None:
             extra += f" geometry_tolerance {self.geometry_tolerance:g}"
         return f"fix couple all lbm/couple fluid lbm shrink {self.shrink:g} buoyancy yes{extra}"
+
+
+def mass_conserving_keyword(value: bool | str) -> str:
+    """lbm/couple's ``mass_conserving`` word for a FluidSpec / scales.py value: False / "no", True / "yes",
+    "global"."""
+    return {True: "yes", False: "no", "yes": "yes", "no": "no", "global": "global"}[value]
 
 
 def check_lattice(lengths: Sequence[float], dx: float, what: str) -> None:
