@@ -68,3 +68,33 @@ TEST(CouplingMass, MassConservingLinksKeepZickHomsyDrag) {
   EXPECT_NEAR(gl.K / zh.K, 1.0, 0.03);
   EXPECT_NEAR(gl.K / plain.K, 1.0, 0.01);
 }
+
+// A sphere driven through a periodic box covers and uncovers nodes every few
+// steps, so the set of fluid nodes that share the links' excess (`global`)
+// changes while the run goes on: the fluid's mass must still change by exactly
+// what covering and refilling took and gave (their account in stats()).
+TEST(CouplingMass, GlobalRemovalFollowsAMovingBody) {
+  const int L = 16;
+  cpltest::Sim s(L, L, L, cpltest::Sim::collision(0.6));
+  s.cpl.options().mass_conserving = true;
+  s.cpl.options().mass_global = true;
+  const double zero[3] = {0, 0, 0};
+  s.init_uniform(1.0, zero);
+  double m0 = 0.0, mom[3], accounted = 0.0, x = 4.3;
+  const double v = 0.02;
+  for (int t = 0; t <= 600; ++t) {
+    lbm::coupling::Body b = cpltest::body_at(x, 7.6, 8.2);
+    b.vcm[0] = v;
+    s.cpl.set_particles({cpltest::sphere(x, 7.6, 8.2, 3.3, 0), cpltest::sphere(x + 2.0, 7.6, 8.2, 2.1, 0)}, {b});
+    s.step();
+    if (t == 0) s.fluid_momentum(mom, m0);  // after the first flagging
+    else accounted += s.cpl.stats().mass_created - s.cpl.stats().mass_destroyed;
+    x += v;
+  }
+  double m1;
+  s.fluid_momentum(mom, m1);
+  std::printf("[ RESULT ] moving body, global removal, 600 steps: fluid mass change %.3e, covered/refilled %.3e, "
+              "difference %.2e of the fluid mass\n", m1 - m0, accounted, (m1 - m0 - accounted) / m0);
+  EXPECT_GT(std::fabs(accounted), 0.1);  // the body did cover and uncover nodes
+  EXPECT_LT(std::fabs(m1 - m0 - accounted) / m0, lbm_test::bound(1e-12, 1e-7));
+}

@@ -162,6 +162,28 @@ def test_decks_read_templates_from_the_library_folder(tmp_path):
     assert len(list((d2.folder / "templates").glob("*.txt"))) == 3
 
 
+def test_a_copied_run_folder_finds_its_templates_or_says_where_they_are(tmp_path):
+    """A run folder copied away from its deck (run with ``-var lib DIR``) breaks the deck's relative template
+    paths: the analysis then takes the files from ``library`` by name, and a multi-sphere template found
+    nowhere is an error naming the option, never a sphere in its place."""
+    import shutil
+
+    from lbmdem.experiments.pipelines import deck_templates
+
+    library.synthetic_library(3, tmp_path / "shapes" / "lib")
+    lib = library.load_library(tmp_path / "shapes" / "lib")
+    d = decks.repose_deck(tmp_path / "runs" / "rep", lib, n_grains=6, table_radius=0.01, pour_time=0.1,
+                          settle_time=0.05)
+    moved = tmp_path / "elsewhere" / "deep" / "rep"
+    shutil.copytree(d.folder, moved)
+    dm = decks.Deck.load(moved)
+    with pytest.raises(FileNotFoundError, match="--library"):
+        deck_templates(dm)
+    for info, t in zip(dm.meta["templates"], deck_templates(dm, tmp_path / "shapes" / "lib")):
+        src = next(e for e in lib if e.name == info["name"]).template
+        assert t.n == info["n_spheres"] > 1 and np.array_equal(t.radii, src.radii)
+
+
 def test_shipped_decks_find_their_templates(repo):
     """Every generated deck in inputs/ names template files that exist, through its own ``lib`` variable,
     and inputs/ stays small (no per-deck copies of the library)."""

@@ -77,3 +77,15 @@ def test_status_of_a_stopped_run(tmp_path, capsys):
     assert "stopped with an error" in out and "max Mach number 0.30388498" in out
     ns = p.parse_args(["status", str(tmp_path / "nothing")])
     assert ns.func(ns) == 2
+
+
+def test_resume_picks_the_restart_status_reports(tmp_path):
+    """A run started by hand logs to log.flume, not log.run*: the resume rule must still see how far it got,
+    and so continue from the same restart file ``status`` names (18000, not the older 12000)."""
+    from lbmdem.experiments.runner import last_thermo_step, latest_complete_restart
+
+    d = _folder(tmp_path, LOG)
+    (d / "stdout.txt").write_text("    Step    Atoms         KinEng            CPU\n   24600    20000  0.001  50.0\n")
+    assert last_thermo_step(d) == 24600
+    assert latest_complete_restart(d, last_thermo_step(d)) == run_status(d).restart
+    assert run_status(d).restart is not None and run_status(d).restart[0] == 18000

@@ -25,8 +25,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from lbmdem.experiments.library import DEFAULT_LIBRARY
+
 REPO = Path(__file__).resolve().parents[3]
-DEFAULT_LIBRARY = REPO / "multisphere_templates"
 MEAN_D_O = 3.9e-3  # mean volume-equivalent diameter of the paper's gravel (Zhang et al. 2023, section 2.1)
 
 
@@ -383,7 +384,7 @@ def cmd_analyse(args: argparse.Namespace) -> int:
             r = pipelines.analyse_repose(d, out)
             print(f"{d}: repose angle {r['angle_deg']:.1f} +/- {r['stderr_deg']:.1f} deg")
         else:
-            r = pipelines.analyse_flume(d, out, t_average_from=args.t_from)
+            r = pipelines.analyse_flume(d, out, t_average_from=args.t_from, library=args.library)
             print(f"{d}: tau* = {r['tau_star']:.4f}, q* = {r['q_star']:.4g}")
     return 0
 
@@ -601,7 +602,10 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
                                  "settling: one folder for the set, default settling_analysis)")
     p.add_argument("--target", type=_velocity_or_dietrich, default=0.286,
                    help="settling: Sk calibration target (m/s) or 'dietrich'")
-    p.add_argument("--t-from", type=float, default=10.0)
+    p.add_argument("--t-from", type=float, default=10.0, help="flume: start of the averaging window (s)")
+    p.add_argument("--library", default=None,
+                   help="flume: the template library the run used (-var lib DIR), for a run folder copied away "
+                        "from its deck (default: where the deck names it, then the shipped library)")
     p.set_defaults(func=cmd_analyse)
 
     p = sub.add_parser("pipeline", help="scans -> templates -> decks -> runs -> plots")

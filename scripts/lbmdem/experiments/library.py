@@ -28,6 +28,7 @@ import numpy as np
 from lbmdem.analysis.multisphere import Template, union_volume
 
 TEMPLATE_SUFFIXES = (".txt", ".multisphere", ".ms", ".dat")
+DEFAULT_LIBRARY = Path(__file__).resolve().parents[3] / "multisphere_templates"  # the shipped library
 
 
 def _find(row: dict[str, str], *names: str) -> str | None:

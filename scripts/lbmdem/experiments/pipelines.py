@@ -33,15 +33,28 @@ def _write(out: Path, name: str, data: dict[str, object]) -> Path:
     return p
 
 
-def deck_templates(deck: Deck) -> list[Template]:
-    """Templates in clumptype order (type k = index k-1), with the metadata volume."""
+def deck_templates(deck: Deck, library: str | Path | None = None) -> list[Template]:
+    """Templates in clumptype order (type k = index k-1), with the metadata volume.
+
+    A template file is looked up where the deck names it (relative to the deck folder) and, for a run
+    folder copied elsewhere (the deck's ``-var lib DIR``), by its name in ``library`` and then in the
+    shipped library. Single-sphere entries without a file are the reference flume's spheres; a
+    multi-sphere template whose file is nowhere is an error (never silently a sphere)."""
+    from lbmdem.experiments.library import DEFAULT_LIBRARY
+
     out = []
     for info in deck.meta["templates"]:  # type: ignore[union-attr]
-        path = deck.folder / str(info.get("file", f"templates/{info['name']}.txt"))
-        if path.exists():
+        rel = str(info.get("file", f"templates/{info['name']}.txt"))
+        candidates = [deck.folder / rel] + [Path(d) / Path(rel).name for d in (library, DEFAULT_LIBRARY) if d]
+        path = next((c for c in candidates if c.is_file()), None)
+        if path is not None:
             t = Template.from_file(path, volume=float(info["volume"]))
-        else:  # spheres of the reference flume
+        elif int(info.get("n_spheres", 1)) == 1:  # spheres of the reference flume
             t = Template(str(info["name"]), [[0, 0, 0]], [float(info["d_o"]) / 2], volume=float(info["volume"]))
+        else:
+            raise FileNotFoundError(f"{deck.folder}: template {info['name']} ({info.get('n_spheres')} spheres) not "
+                                    f"found as {', '.join(map(str, candidates))}; pass the library the run used "
+                                    "(--library DIR)")
         out.append(t)
     return out
 
@@ -369,13 +382,15 @@ def fluid_density_history(path: str | Path) -> tuple[np.ndarray, np.ndarray] | N
 
 
 def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_from: float = 10.0,
-                  every: int = 1, orientation_analysis: bool = True) -> dict[str, object]:
-    """q*, tau* of one flume run (eqs. 1, 2, 6, 7) and, for grains, the section 3.3 statistics."""
+                  every: int = 1, orientation_analysis: bool = True,
+                  library: str | Path | None = None) -> dict[str, object]:
+    """q*, tau* of one flume run (eqs. 1, 2, 6, 7) and, for grains, the section 3.3 statistics
+    (``library``: where the run's template files are, for a run folder copied away from its deck)."""
     deck = Deck.load(folder)
     out = Path(out or deck.folder / "analysis")
     m = deck.meta
     s = body_series(deck, every=every)
-    tpl = deck_templates(deck)
+    tpl = deck_templates(deck, library)
     vol = np.array([float(tpl[k - 1].volume) for k in s["type"]])
     d_o = np.array([float(tpl[k - 1].d_o) for k in s["type"]])
     d = float(np.mean(d_o))

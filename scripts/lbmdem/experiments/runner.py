@@ -77,6 +77,19 @@ def latest_complete_restart(folder: Path, last_step: int) -> tuple[int, Path] | 
     return None
 
 
+def last_thermo_step(folder: Path) -> int:
+    """The latest step any thermo table in the folder printed: the logs of ``lbmdem`` runs (``log.run*``),
+    those of runs started by hand (``log.*``) and captured screen output (``stdout*.txt``)."""
+    last = 0
+    logs = {p for pat in ("log.*", "stdout*.txt") for p in Path(folder).glob(pat) if p.is_file()}
+    for log in logs:
+        for line in log.read_text(errors="replace").splitlines():
+            m = THERMO_RE.match(line)
+            if m:
+                last = max(last, int(m.group(1)))
+    return last
+
+
 def _prune_restarts(folder: Path, last_step: int, keep: int = 2) -> None:
     files = restart_files(folder)
     complete = [f for k, f in enumerate(files) if k < len(files) - 1 or last_step > f[0]]
@@ -109,7 +122,7 @@ def run_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: bool =
 
         bar = tqdm(total=deck.steps, initial=min(first_step, deck.steps), unit="step", desc=deck.folder.name,
                    file=sys.stderr, dynamic_ncols=True, mininterval=1.0)
-    with open(log, "w") as fh:
+    with open(log, "w", buffering=1) as fh:  # line-buffered: `status` reads it while the run goes on
         proc = subprocess.Popen(cmd, cwd=deck.folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 bufsize=1)
         assert proc.stdout is not None
@@ -148,13 +161,7 @@ def resume_deck(deck: Deck, exe: Path | None = None, np_: int = 1, progress: boo
     resume = deck.meta.get("resume")
     if not resume or not (deck.folder / str(resume)).is_file():
         raise FileNotFoundError(f"{deck.folder}: the deck has no resume input (regenerate it)")
-    last = 0
-    for log in deck.folder.glob("log.run*"):
-        for line in log.read_text(errors="replace").splitlines():
-            m = THERMO_RE.match(line)
-            if m:
-                last = max(last, int(m.group(1)))
-    found = latest_complete_restart(deck.folder, last)
+    found = latest_complete_restart(deck.folder, last_thermo_step(deck.folder))
     if found is None:
         raise FileNotFoundError(f"{deck.folder}: no complete restart file in {deck.folder / 'restart'}")
     step, path = found
