@@ -487,7 +487,6 @@ void ParticleCoupling::refill(FluidContext &ctx) {
     }
     stats_.mass_destroyed += m;
     ++stats_.covered;
-    if (fluid_count_ >= 0 && lat.node_type(s.c) == kFluid) --fluid_count_;
     lat.node_type(s.c) = kSolid;
     if (options_.conversion_force) {
       // the momentum the node would have streamed (post-collision sum) goes to the body
@@ -517,7 +516,6 @@ void ParticleCoupling::refill(FluidContext &ctx) {
       if (owner_[s.c] < 0 && owned(n_, s.x, s.y, s.z)) uncovered_.push_back(s);
   for (const SolidCell &s : uncovered_) {
     const int b = owner_prev_[s.c];
-    if (fluid_count_ >= 0 && lat.node_type(s.c) != kFluid) ++fluid_count_;
     lat.node_type(s.c) = kFluid;
 
     // Local solid velocity at the node (minimum image w.r.t. the body's xcm).
@@ -949,7 +947,6 @@ void ParticleCoupling::size_for(const Lattice &lat) {
   n_[2] = lat.nz();
   if (cells_ != lat.cell_count()) {
     cells_ = lat.cell_count();
-    fluid_count_ = -1;
     owner_.assign(cells_, -1);
     owner_prev_.assign(cells_, -1);
     owner_inst_.assign(cells_, -1);
@@ -982,7 +979,6 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
   spheres_ = spheres;
   bodies_ = bodies;
   size_for(ctx.lattice);
-  fluid_count_ = -1;  // the flags below change node types outside flag()'s account
   const double tol = options_.cache_tolerance;
   options_.cache_tolerance = 0.0;
   select_bodies(ctx);
@@ -1061,8 +1057,7 @@ void ParticleCoupling::before_collide(FluidContext &ctx) {
   links(ctx);
   if (mass_removed_globally()) {
     // the mass the links added this step, taken off every fluid node of the box alike
-    if (fluid_count_ < 0) fluid_count_ = fluid_nodes(ctx.lattice);
-    double v[2] = {link_excess_, static_cast<double>(fluid_count_)};
+    double v[2] = {link_excess_, static_cast<double>(fluid_nodes(ctx.lattice))};
     if (sum_over_ranks_) sum_over_ranks_(v, 2);
     if (v[1] > 0.0) remove_mass_uniformly(ctx.lattice, v[0] / v[1]);
   }

@@ -258,9 +258,6 @@ class ParticleCoupling : public CouplingHook {
   std::vector<double> force_, torque_;
   CouplingStats stats_;
   double link_excess_ = 0.0;  // mass_global: this step's link excess on this rank (lattice units)
-  // mass_global: this rank's fluid nodes, counted once and then kept by flag()
-  // and refill() as they turn nodes solid and fluid; -1 = count anew
-  long long fluid_count_ = -1;
   std::function<void(double *, int)> sum_over_ranks_;
   CouplingTiming timing_;
 
