@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 import subprocess
@@ -234,3 +235,27 @@ def test_shipped_paper_flume_decks_leave_mach_headroom(repo):
             dt = decks.FluidSpec(dx=p["dx"], u_max=u_max, mach=ma).dt_lbm(dem_dt)
             peak = 1.3 * 1.31 * math.sqrt(S / 0.05)
             assert peak * dt / p["dx"] / cs < 0.3, f"{folder}: Mach {peak * dt / p['dx'] / cs:.3f} at {peak:.2f} m/s"
+
+
+def test_cost_prices_the_flume_with_the_measured_coupled_step(tmp_path, capsys):
+    """`experiments cost` reads the newest plain bench_coupled_flume_DATE.txt (not a study of one knob): its last
+    BENCH line at Sk 0.7 with the most ranks, on that run's lattice, priced per node update."""
+    head = ("CPU: X (avx2), 2 logical CPUs; lattice 240 x 21 x 300 (dx 0.5 mm), 6 DEM steps per LBM step\n"
+            "    2 grid x single: fluid alone     6.00 ms/step (252.0 MLUPS), DEM alone 4.39 ms per LBM step\n")
+    rec = {"kind": "coupled_flume", "ranks": 2, "grains": 1000, "sk": 0.7, "ms_per_lbm_step": 25.0, "cpu": "X"}
+    (tmp_path / "bench_coupled_flume_2026-01-01.txt").write_text(head + "BENCH " + json.dumps(rec) + "\n")
+    (tmp_path / "bench_coupled_flume_2026-01-02.txt").write_text(
+        head + "BENCH " + json.dumps({**rec, "ms_per_lbm_step": 30.0}) + "\n"
+        + "BENCH " + json.dumps({**rec, "ranks": 1, "ms_per_lbm_step": 50.0}) + "\n"
+        + "BENCH " + json.dumps({**rec, "sk": 0.0, "ms_per_lbm_step": 40.0}) + "\n")
+    (tmp_path / "bench_coupled_flume_skin_2026-02-01.txt").write_text(
+        head + "BENCH " + json.dumps({**rec, "ms_per_lbm_step": 1.0}) + "\n")
+    b = runner.coupled_bench(tmp_path)
+    assert b is not None and (b.ms_per_lbm_step, b.ranks, b.nodes) == (30.0, 2, 240 * 21 * 300)
+    assert b.fluid_mlups_per_core == pytest.approx(126.0) and b.core_s_per_node_update == pytest.approx(6e-2 / 1512000)
+    ns = build_parser_for_pipeline().parse_args(["cost", "--bench-results", str(tmp_path), "--dem-dt", "7.9e-6"])
+    assert ns.func(ns) == 0
+    out = capsys.readouterr().out
+    # 40 s at 6 x 7.9e-6 s per LBM step = 843 882 LBM steps of 30 ms on 2 ranks
+    assert "843,882 LBM steps x 30.0 ms on 2 ranks" in out and f"{843882 * 0.06 / 3600:.1f} core-hours" in out
+    assert runner.coupled_bench(tmp_path / "none") is None

@@ -450,13 +450,22 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
 
 def cmd_cost(args: argparse.Namespace) -> int:
     """Paper-scale cost of every experiment from measured (or given) speeds."""
-    from lbmdem.experiments.runner import estimate_cost, measure_lbm_speed, measure_step_time, mlups_from_docs
+    import math
+
+    from lbmdem.experiments.runner import (coupled_bench, estimate_cost, lbm_time_step, measure_lbm_speed,
+                                           measure_step_time, mlups_from_docs)
     from lbmdem.experiments.scales import params
 
+    bench = None if (args.mlups or args.lbm_log) else coupled_bench(Path(args.bench_results))
     if args.mlups:
         mlups, msrc = args.mlups, "given"
     elif args.lbm_log:
         mlups, msrc = measure_lbm_speed(args.lbm_log)["mlups_per_core"], f"measured from {args.lbm_log}"
+    elif bench is not None and bench.fluid_mlups_per_core:
+        mlups, msrc = bench.fluid_mlups_per_core, (f"the flume's fluid alone in {bench.source.name}, {bench.cpu}, "
+                                                   "single precision: the settling decks run double, 1.7-2.2x "
+                                                   "slower (docs/fix_lbm_fluid.md), so read their figures as "
+                                                   "lower bounds or pass --mlups")
     elif mlups_from_docs(REPO / "docs" / "performance.md"):
         mlups, msrc = mlups_from_docs(REPO / "docs" / "performance.md"), "docs/performance.md"
     else:
@@ -470,23 +479,35 @@ def cmd_cost(args: argparse.Namespace) -> int:
     print(f"LBM {mlups:.3g} MLUPS per core ({msrc}); DEM {us:.3g} us per sphere-step ({usrc})")
     total = 0.0
     p = params("paper", "flume")
-    nodes = int(round(p["L"] / p["dx"]) * (round(p["W"] / p["dx"]) + 1) * (round(p["H"] / p["dx"]) + 1))
-    c1 = estimate_cost(nodes, p["sim_time"], p["dx"], args.dem_dt, p["n_grains"] * 20, mlups, us, p["u_max"],
-                       p.get("mach", 0.1))
+    nodes = int(round(p["L"] / p["dx"]) * round(p["W"] / p["dx"]) * round(p["H"] / p["dx"]))  # lattice_extent()
+    deck_json = REPO / "inputs" / "flume" / "paper" / "S0.05_sk0.7" / "deck.json"
+    dem_dt = args.dem_dt or (float(json.loads(deck_json.read_text())["dt"]) if deck_json.is_file() else 1e-5)
+    every = max(1, math.floor(lbm_time_step(p["dx"], p["u_max"], p.get("mach", 0.1)) / dem_dt * (1 + 1e-9)))
+    n_lbm = int(round(p["sim_time"] / (every * dem_dt)))
     n_flume = len(p["slopes"]) * 4  # Sk 0.70, 0.55, 0.00 and the sphere flume
-    print(f"flume run (3.1, 40 s): {c1.summary()}")
+    if bench is not None:  # the whole coupled step, measured: DEM and coupling included
+        core_h = n_lbm * nodes * bench.core_s_per_node_update / 3600
+        print(f"flume run (3.1, {p['sim_time']:g} s): {core_h:.1f} core-hours = {n_lbm:,} LBM steps x "
+              f"{bench.ms_per_lbm_step:.1f} ms on {bench.ranks} ranks (the coupled step at Sk {bench.sk:g}, "
+              f"{bench.source.name}, {bench.cpu}; {every} DEM steps of {dem_dt:.3g} s per LBM step), "
+              f"{core_h / bench.ranks:.1f} h on {bench.ranks} cores")
+    else:
+        c1 = estimate_cost(nodes, p["sim_time"], p["dx"], dem_dt, p["n_grains"] * 20, mlups, us, p["u_max"],
+                           p.get("mach", 0.1))
+        core_h = c1.core_h
+        print(f"flume run (3.1, {p['sim_time']:g} s): {c1.summary()}")
     print(f"  slope sweep {len(p['slopes'])} slopes x (Sk 0.70, 0.55, 0.00, spheres) = {n_flume} runs: "
-          f"{n_flume * c1.core_h:,.0f} core-hours")
-    total += n_flume * c1.core_h
+          f"{n_flume * core_h:,.0f} core-hours")
+    total += n_flume * core_h
     s = params("paper", "settling")
     for k, dx in enumerate(s["resolutions"]):
-        nodes_s = int(round(s["box"][0] / dx) * round(s["box"][1] / dx) * (round(s["box"][2] / dx) + 1))
-        cs = estimate_cost(nodes_s, s["sim_time"], dx, args.dem_dt, 20, mlups, us, s["u_max"])
+        nodes_s = int(round(s["box"][0] / dx) * round(s["box"][1] / dx) * round(s["box"][2] / dx))
+        cs = estimate_cost(nodes_s, s["sim_time"], dx, dem_dt, 20, mlups, us, s["u_max"])
         n_runs = s["resolution_grains"] + (s["sk_grains"] * len(s["sk_values"]) if k == 0 else 0)
         print(f"settling run dx = {dx * 1e3:g} mm: {cs.summary()}; x {n_runs} runs = {n_runs * cs.core_h:,.0f} core-hours")
         total += n_runs * cs.core_h
     r = params("paper", "repose")
-    steps = (r["pour_time"] + r["settle_time"]) / args.dem_dt
+    steps = (r["pour_time"] + r["settle_time"]) / dem_dt
     rep = r["n_grains"] * 20 * 0.6 * steps * us * 1e-6 / 3600  # ~60 % of the grains in the box on average
     print(f"repose (dry, {r['n_grains']} grains, {r['pour_time'] + r['settle_time']:g} s): {rep:,.1f} core-hours")
     total += rep
@@ -628,7 +649,11 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--us-per-sphere-step", type=float, help="DEM speed (microseconds per sphere-step)")
     p.add_argument("--log", help="a finished LIGGGHTS log to measure the DEM speed from")
     p.add_argument("--lbm-log", help="a finished coupled (liggghts_lbm) log to measure MLUPS per core from")
-    p.add_argument("--dem-dt", type=float, default=1e-5, help="DEM time step of the paper-scale runs (s)")
+    p.add_argument("--dem-dt", type=float, default=None,
+                   help="DEM time step of the paper-scale runs (s; default the shipped paper flume deck's)")
+    p.add_argument("--bench-results", default=str(REPO / "docs" / "results"),
+                   help="folder of bench_coupled_flume_*.txt: the newest one's coupled step prices the flume runs "
+                        "(unless --mlups or --lbm-log is given)")
     p.set_defaults(func=cmd_cost)
 
 

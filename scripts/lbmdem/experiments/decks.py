@@ -563,7 +563,7 @@ run {steps}
     d = Deck(folder, inp, steps + 1, dt, {"atoms": "post/atoms.*.dump", "bodies": "post/bodies.*.dump"},
              {"experiment": "settling", "grain": entry.name, "d_o": t.d_o, "S_f": entry.S_f, "volume": t.volume,
               "dx": fluid.dx, "Sk": fluid.shrink, "box": list(box), "release_height": release_height,
-              "templates": info, "lattice_nodes": int(round(Lx / fluid.dx) * round(Ly / fluid.dx) * (round(Lz / fluid.dx) + 1)),
+              "templates": info, "lattice_nodes": int(round(Lx / fluid.dx) * round(Ly / fluid.dx) * round(Lz / fluid.dx)),
               "sim_time": sim_time})
     d.write_meta()
     return d
@@ -727,7 +727,7 @@ thermo {max(eb * 10, 1)}
 {checkpoint}run {steps + 1} upto
 """
     (folder / "in.resume").write_text(resume)
-    nodes = int(round(L / fluid.dx) * (round(W / fluid.dx) + 1) * (round(H / fluid.dx) + 1))
+    nodes = int(round(L / fluid.dx) * round(W / fluid.dx) * round(H / fluid.dx))  # fix lbm/fluid: box / dx per axis
     d = Deck(folder, inp, steps + 1, dt, {"atoms": "post/atoms.*.dump", "bodies": "post/bodies.*.dump",
                                           "profile": "post/profile.txt"},
              {"experiment": "flume", "slope": slope, "n_grains": n_grains, "L": L, "W": W, "H": H, "dx": fluid.dx,

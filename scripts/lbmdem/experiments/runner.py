@@ -13,6 +13,7 @@ sphere-step, the DEM cost figure used by ``estimate_cost``.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -238,6 +239,53 @@ def mlups_from_docs(path: str | Path) -> float | None:
         return None
     m = re.search(r"([0-9]+(?:\.[0-9]+)?)\s*MLUPS\s*(?:/|per)\s*core", p.read_text(), re.I)
     return float(m.group(1)) if m else None
+
+
+@dataclass
+class CoupledBench:
+    """The whole coupled paper-flume LBM step (DEM sub-steps included) as benchmarks/bench_coupled_flume.py
+    measured it: one BENCH line, its lattice and the fluid-alone speed of the same run."""
+
+    ms_per_lbm_step: float
+    ranks: int
+    sk: float
+    nodes: int
+    fluid_mlups_per_core: float | None
+    cpu: str
+    source: Path
+
+    @property
+    def core_s_per_node_update(self) -> float:
+        return 1e-3 * self.ms_per_lbm_step * self.ranks / self.nodes
+
+
+def coupled_bench(results_dir: str | Path, sk: float = 0.7) -> CoupledBench | None:
+    """The newest ``bench_coupled_flume_YYYY-MM-DD.txt`` in ``results_dir`` (the benchmark's own output; the
+    files with other names are studies of one knob): its last BENCH line at this Sk with the most ranks (a file
+    holds runs in the order they were made; the last is the current code)."""
+    files = sorted(f for f in Path(results_dir).glob("bench_coupled_flume_*.txt")
+                   if re.fullmatch(r"bench_coupled_flume_\d{4}-\d{2}-\d{2}\.txt", f.name))
+    if not files:
+        return None
+    nodes = 0
+    fluid: dict[int, float] = {}
+    best: CoupledBench | None = None
+    for line in files[-1].read_text(errors="replace").splitlines():
+        m = re.search(r"lattice (\d+) x (\d+) x (\d+)", line)
+        if m:
+            nodes = int(m.group(1)) * int(m.group(2)) * int(m.group(3))
+        m = re.match(r"\s*(\d+) grid .*fluid alone\s+[0-9.]+ ms/step \(([0-9.]+) MLUPS\)", line)
+        if m:
+            fluid[int(m.group(1))] = float(m.group(2)) / int(m.group(1))
+        if line.startswith("BENCH "):
+            rec = json.loads(line[6:])
+            if rec.get("kind") != "coupled_flume" or abs(float(rec["sk"]) - sk) > 1e-9 or not nodes:
+                continue
+            r = int(rec["ranks"])
+            if best is None or r >= best.ranks:
+                best = CoupledBench(float(rec["ms_per_lbm_step"]), r, float(rec["sk"]), nodes, fluid.get(r),
+                                    str(rec.get("cpu", "")), files[-1])
+    return best
 
 
 def measure_lbm_speed(log: str | Path) -> dict[str, float]:
