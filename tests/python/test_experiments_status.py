@@ -89,3 +89,35 @@ def test_resume_picks_the_restart_status_reports(tmp_path):
     assert last_thermo_step(d) == 24600
     assert latest_complete_restart(d, last_thermo_step(d)) == run_status(d).restart
     assert run_status(d).restart is not None and run_status(d).restart[0] == 18000
+
+
+def test_status_sees_the_run_process_and_a_restart_past_the_log(tmp_path):
+    """LIGGGHTS' log lags (block-buffered): a restart file past its last thermo row sets the step reached,
+    and a process working in the folder on an input (-in) makes the run "running" whatever the log's age."""
+    import subprocess
+    import sys
+
+    d = _folder(tmp_path, LOG, restarts=(6000, 24000, 30000))
+    old = time.time() - 7200
+    os.utime(d / "log.flume", (old, old))
+    st = run_status(d)
+    assert st.step == 30000 and st.step_from_restart and st.state == "not running"
+    assert st.restart is not None and st.restart[0] == 24000  # 30000 may still be being written
+    assert "the log lags" in format_status(st)
+    fake = d / "fake_liggghts"
+    fake.write_text("#!/bin/sh\nread line\n")  # waits on its stdin without forking (a fork shares the cmdline)
+    fake.chmod(0o755)
+    proc = subprocess.Popen([str(fake), "-in", "in.flume"], cwd=d, stdin=subprocess.PIPE)
+    wrapper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)", "-in", "in.flume"], cwd=d)
+    try:
+        for _ in range(200):  # until the child has its cwd and command line (a loaded machine can take seconds)
+            st = run_status(d)
+            if st.pids:
+                break
+            time.sleep(0.05)
+        assert st.pids == [proc.pid] and st.state == f"running (pid {proc.pid})", (st.pids, proc.pid, st.state)
+    finally:
+        proc.kill()
+        wrapper.kill()
+        proc.wait()
+        wrapper.wait()

@@ -11,13 +11,14 @@ written; a run in progress is read while it writes.
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lbmdem.experiments.decks import Deck
-from lbmdem.experiments.runner import latest_complete_restart
+from lbmdem.experiments.runner import latest_complete_restart, restart_files
 
 DT_LBM_RE = re.compile(r"dt_lbm = [-+0-9.eE]+ s = (\d+) DEM step")
 MACH_LIMIT_RE = re.compile(r"mach_limit\s+([0-9.eE+-]+)")
@@ -60,6 +61,8 @@ class RunStatus:
     finished: bool
     log_age_s: float | None  # seconds since the newest log was written
     experiment: str = ""  # deck.json meta "experiment"
+    pids: list[int] = field(default_factory=list)  # LIGGGHTS processes working in the folder now
+    step_from_restart: bool = False  # the newest restart file is past the logs' last thermo row
 
     @property
     def sim_time(self) -> float:
@@ -81,6 +84,8 @@ class RunStatus:
             return "stopped with an error"
         if self.finished and self.step >= self.total_steps:
             return "finished"
+        if self.pids:
+            return "running (pid " + ", ".join(map(str, self.pids)) + ")"
         if self.log_age_s is not None and self.log_age_s < 900:
             return "running (or stopped within the last 15 minutes)"
         return "not running"
@@ -126,6 +131,35 @@ def recent_ms_per_lbm_step(segments: list[Segment], every: int | None) -> float 
     return None
 
 
+LAUNCHERS = ("mpirun", "mpiexec", "orterun", "stdbuf", "timeout", "nohup")
+
+
+def running_processes(folder: Path) -> list[int]:
+    """Processes whose working directory is ``folder`` and whose command line reads an input (``-in``):
+    the LIGGGHTS ranks of a run (launchers and Python wrappers left out). Empty where /proc is not there."""
+    proc = Path("/proc")
+    if not proc.is_dir():
+        return []
+    target = folder.resolve()
+    out = []
+    for d in proc.iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if Path(os.readlink(d / "cwd")).resolve() != target:
+                continue
+            argv = [a.decode(errors="replace") for a in (d / "cmdline").read_bytes().split(b"\0") if a]
+        except OSError:
+            continue
+        if not argv or "-in" not in argv:
+            continue
+        exe = os.path.basename(argv[0])
+        if exe in LAUNCHERS or exe.startswith("python"):
+            continue
+        out.append(int(d.name))
+    return sorted(out)
+
+
 def _logs(folder: Path) -> list[Path]:
     """The run's logs and captured standard output, oldest first (LIGGGHTS' log file can lag behind its
     screen output, which is flushed at every thermo line)."""
@@ -150,6 +184,12 @@ def run_status(folder: str | Path) -> RunStatus:
         errors += [ln.strip() for ln in text.splitlines() if ln.startswith("ERROR")]
         finished = "Total wall time" in text  # of the newest log, read last
     step = int(max((s.rows[-1][0] for s in segments), default=0))
+    # LIGGGHTS' -log file is block-buffered: a restart file written since its last thermo row is the
+    # better lower bound on the step reached (the file of that step may still be being written)
+    files = restart_files(folder)
+    step_from_restart = bool(files) and files[-1][0] > step
+    if step_from_restart:
+        step = files[-1][0]
     max_speed = max_mach = last_mach = None
     max_mach_step = None
     for seg in segments:
@@ -172,13 +212,15 @@ def run_status(folder: str | Path) -> RunStatus:
     age = time.time() - logs[-1].stat().st_mtime if logs else None
     return RunStatus(folder, deck.steps, deck.dt, every, step, segments, recent_ms_per_lbm_step(segments, every),
                      max_speed, max_mach, max_mach_step, last_mach, limit, latest_complete_restart(folder, step),
-                     errors, finished, age, str(deck.meta.get("experiment", "")))
+                     errors, finished, age, str(deck.meta.get("experiment", "")), running_processes(folder),
+                     step_from_restart)
 
 
 def format_status(s: RunStatus, np_hint: int = 2) -> str:
     lines = [f"{s.folder}: {s.state}",
              f"  step {s.step} of {s.total_steps} ({100 * s.fraction:.1f} %), t = {s.sim_time:.3f} s of "
-             f"{s.total_steps * s.dt:.3g} s"]
+             f"{s.total_steps * s.dt:.3g} s" + (" (at least: the newest restart file; the log lags)"
+                                                 if s.step_from_restart else "")]
     if s.ms_per_lbm_step is not None:
         h = s.hours_to_go
         lines.append(f"  speed {s.ms_per_lbm_step:.1f} ms per LBM step ({s.every} DEM steps) over the last thermo "
