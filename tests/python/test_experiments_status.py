@@ -104,6 +104,9 @@ def test_status_sees_the_run_process_and_a_restart_past_the_log(tmp_path):
     assert st.step == 30000 and st.step_from_restart and st.state == "not running"
     assert st.restart is not None and st.restart[0] == 24000  # 30000 may still be being written
     assert "the log lags" in format_status(st)
+    (d / "log.run.resume.6000").write_text("ERROR: an earlier attempt that failed\n")  # older than the run
+    os.utime(d / "log.run.resume.6000", (old - 60, old - 60))
+    assert run_status(d).state == "stopped with an error"
     fake = d / "fake_liggghts"
     fake.write_text("#!/bin/sh\nread line\n")  # waits on its stdin without forking (a fork shares the cmdline)
     fake.chmod(0o755)

@@ -80,12 +80,12 @@ class RunStatus:
 
     @property
     def state(self) -> str:
+        if self.pids:  # before the errors: an earlier attempt's log may hold some
+            return "running (pid " + ", ".join(map(str, self.pids)) + ")"
         if self.errors:
             return "stopped with an error"
         if self.finished and self.step >= self.total_steps:
             return "finished"
-        if self.pids:
-            return "running (pid " + ", ".join(map(str, self.pids)) + ")"
         if self.log_age_s is not None and self.log_age_s < 900:
             return "running (or stopped within the last 15 minutes)"
         return "not running"
