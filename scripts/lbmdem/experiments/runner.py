@@ -78,12 +78,18 @@ def latest_complete_restart(folder: Path, last_step: int) -> tuple[int, Path] | 
     return None
 
 
+def run_logs(folder: Path) -> list[Path]:
+    """A run folder's logs, oldest first: those of ``lbmdem`` runs (``log.run*``), of runs started by hand
+    (``log.*``) and captured screen output (``stdout*.txt``; LIGGGHTS' log file can lag behind its
+    screen output, which is flushed at every thermo line)."""
+    files = {p for pat in ("log.*", "stdout*.txt") for p in Path(folder).glob(pat) if p.is_file()}
+    return sorted(files, key=lambda p: p.stat().st_mtime)
+
+
 def last_thermo_step(folder: Path) -> int:
-    """The latest step any thermo table in the folder printed: the logs of ``lbmdem`` runs (``log.run*``),
-    those of runs started by hand (``log.*``) and captured screen output (``stdout*.txt``)."""
+    """The latest step any thermo table of the folder's logs (`run_logs`) printed."""
     last = 0
-    logs = {p for pat in ("log.*", "stdout*.txt") for p in Path(folder).glob(pat) if p.is_file()}
-    for log in logs:
+    for log in run_logs(folder):
         for line in log.read_text(errors="replace").splitlines():
             m = THERMO_RE.match(line)
             if m:

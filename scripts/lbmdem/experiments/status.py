@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lbmdem.experiments.decks import Deck
-from lbmdem.experiments.runner import latest_complete_restart, restart_files
+from lbmdem.experiments.runner import latest_complete_restart, restart_files, run_logs
 
 DT_LBM_RE = re.compile(r"dt_lbm = [-+0-9.eE]+ s = (\d+) DEM step")
 MACH_LIMIT_RE = re.compile(r"mach_limit\s+([0-9.eE+-]+)")
@@ -160,17 +160,10 @@ def running_processes(folder: Path) -> list[int]:
     return sorted(out)
 
 
-def _logs(folder: Path) -> list[Path]:
-    """The run's logs and captured standard output, oldest first (LIGGGHTS' log file can lag behind its
-    screen output, which is flushed at every thermo line)."""
-    files = {p for pat in ("log.*", "stdout*.txt") for p in folder.glob(pat) if p.is_file()}
-    return sorted(files, key=lambda p: p.stat().st_mtime)
-
-
 def run_status(folder: str | Path) -> RunStatus:
     folder = Path(folder)
     deck = Deck.load(folder)
-    logs = _logs(folder)
+    logs = run_logs(folder)
     segments: list[Segment] = []
     errors: list[str] = []
     every: int | None = None
