@@ -1059,7 +1059,12 @@ void ParticleCoupling::before_collide(FluidContext &ctx) {
     // the mass the links added this step, taken off every fluid node of the box alike
     double v[2] = {link_excess_, static_cast<double>(fluid_nodes(ctx.lattice))};
     if (sum_over_ranks_) sum_over_ranks_(v, 2);
-    if (v[1] > 0.0) remove_mass_uniformly(ctx.lattice, v[0] / v[1]);
+    if (v[1] > 0.0) {
+      if (ctx.sweep_follows)
+        ctx.rest_removal += v[0] / v[1];  // the sweep takes it off as it reads the rest populations
+      else
+        remove_mass_uniformly(ctx.lattice, v[0] / v[1]);
+    }
   }
   timing_.links += seconds_since(t0);
   ++timing_.steps;

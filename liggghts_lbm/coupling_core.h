@@ -86,7 +86,8 @@ struct CouplingOptions {
   // With mass_conserving: the links' excess is not taken off each node's rest
   // population but summed over the box (this rank's links, summed by
   // set_sum_over_ranks()'s function) and taken off every fluid node alike in
-  // before_collide(), so the fluid keeps its mass while each link node
+  // before_collide() (or by the sweep that follows, FluidContext::
+  // rest_removal), so the fluid keeps its mass while each link node
   // behaves as plain Bouzidi. The local
   // form turns rest mass into momentum along c_i at nodes whose flow leaves
   // several far walls (q >= 1/2) and can pump such a node up to the Mach

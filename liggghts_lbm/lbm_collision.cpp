@@ -571,7 +571,8 @@ void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, 
 // every store of node x depends on all its loads, so no store can overtake a
 // load of the same slot).
 template <class T, class R, bool LES, int FORCE, bool BGK, bool BULK>
-void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *force, StepDiagnostics *diag) {
+void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *force, double rest_removal,
+                StepDiagnostics *diag) {
   const int nx = lat.nx(), ny = lat.ny(), nz = lat.nz();
   const std::size_t N = lat.cell_count();
   const std::uint8_t *type = lat.node_type();
@@ -637,6 +638,13 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *forc
         for (int i = 0; i < kQ; ++i) {
           s[i] = A + (rd[i] + c0);
           d[i] = A + (wr[i] + c0);
+        }
+        if (rest_removal != 0.0) {
+          // the rest population's pull slot is its post slot (rd[0] == wr[0]);
+          // the run's row is in cache for the passes below. Particle cells of
+          // the run get it too: their collisions are discarded (above).
+          T *__restrict r0 = d[0];
+          for (int j = 0; j < n; ++j) r0[j] = static_cast<T>(static_cast<double>(r0[j]) - rest_removal);
         }
         // Fused only without body force: with the Guo terms the fused loop
         // ran slower than the two passes (register pressure; interleaved
@@ -745,7 +753,7 @@ void run_kernel_any(Lattice &lat, const CollisionParams &p, StepDiagnostics *dia
   lat.with_data([&](auto *A) {
     using T = std::remove_pointer_t<decltype(A)>;
     using R = T;
-    run_kernel<T, R, LES, FORCE, BGK, BULK>(lat, A, make_consts<R>(p), p.force, diag);
+    run_kernel<T, R, LES, FORCE, BGK, BULK>(lat, A, make_consts<R>(p), p.force, p.rest_removal, diag);
   });
 }
 

@@ -21,6 +21,11 @@ struct CollisionParams {
   // viscosity (2/9)(bulk_tau - 1/2) (Dellar 2001, Phys. Rev. E 64, 031203),
   // which damps sound waves without changing incompressible flow.
   double bulk_tau = 0.0;
+  // Taken off the rest population of every node the sweep collides, as it
+  // reads it (T(double(f_0) - rest_removal), T the storage type): a uniform
+  // mass removal that costs no sweep of its own (the particle coupling's
+  // mass_conserving global, coupling_core.h). 0 changes nothing (bitwise).
+  double rest_removal = 0.0;
 };
 
 // Kinematic bulk viscosity zeta/rho (lattice units) <-> bulk relaxation time

@@ -19,6 +19,13 @@ struct FluidContext {
   double body_force[3];          // fluid body force density, lattice units
   double body_acceleration_si[3];  // acceleration the fluid receives as body force [m/s^2]
   long lbm_step;                 // LBM steps done so far
+  // Set by a caller whose next call after before_collide is the sweep
+  // (FluidSolver): a hook may then add a uniform removal from every fluid
+  // node's rest population to rest_removal instead of sweeping the lattice
+  // itself; the sweep applies it as it reads those populations
+  // (CollisionParams::rest_removal), with the same arithmetic.
+  bool sweep_follows = false;
+  double rest_removal = 0.0;
 };
 
 class CouplingHook {

@@ -96,7 +96,7 @@ void FluidSolver::set_body_acceleration_si(const double a[3]) {
 
 FluidContext FluidSolver::context() {
   FluidContext ctx{lattice_, params_.units, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {false, false, false},
-                   {0, 0, 0}, {0, 0, 0}, steps_};
+                   {0, 0, 0}, {0, 0, 0}, steps_, false, 0.0};
   for (int d = 0; d < 3; ++d) {
     ctx.node0_position[d] = params_.box_lo[d] + (decomp_.offset[d] + 0.5) * params_.units.dx();
     ctx.box_lo[d] = params_.box_lo[d];
@@ -111,6 +111,7 @@ FluidContext FluidSolver::context() {
 void FluidSolver::step() {
   StepTiming &t = timing_;
   double t0 = MPI_Wtime();
+  double rest_removal = 0.0;  // the hooks' uniform mass removal, done by the sweep
   if (hooks_.empty()) {
     if (halo_inward_)
       halo_inward_->exchange(lattice_);
@@ -152,7 +153,9 @@ void FluidSolver::step() {
     t0 = tp;
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
     const double t4 = MPI_Wtime();
+    ctx.sweep_follows = true;
     for (CouplingHook *h : hooks_) h->before_collide(ctx);
+    rest_removal = ctx.rest_removal;
     const double t5 = MPI_Wtime();
     t.halo += (t1 - t0) + (t3 - t2);
     t.geometry += t2 - t1;
@@ -160,7 +163,9 @@ void FluidSolver::step() {
     t.links += t5 - t4;
     t0 = t5;
   }
+  collision_.rest_removal = rest_removal;
   stream_collide(lattice_, collision_, nullptr);
+  collision_.rest_removal = 0.0;
   const double t6 = MPI_Wtime();
   t.kernel += t6 - t0;
   ++steps_;

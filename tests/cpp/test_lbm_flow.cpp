@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <random>
+#include <type_traits>
 
 #include "test_lbm_common.h"
 
@@ -173,6 +174,70 @@ TEST(LbmLes, CsZeroIsBitwiseIdenticalToLesOff) {
       EXPECT_TRUE(owned_posts_equal(a.lat, b.lat)) << "coupled step with a no-op hook differs";
     }
   }
+}
+
+namespace {
+
+// Hook that hands the sweep a uniform removal from the rest populations
+// (FluidContext::rest_removal) and checks each step against the removal done
+// by a sweep of its own, node by node on a copy, followed by the kernel
+// without it: the owned nodes' post values must be bitwise equal.
+struct RestRemovalProbe : CouplingHook {
+  const CollisionParams *params = nullptr;
+  double removal = 0.0;
+  Lattice copy;
+  int steps = 0, differing = 0, not_deferred = 0;
+  void before_collide(FluidContext &ctx) override {
+    copy = ctx.lattice;
+    const std::uint8_t *type = copy.node_type();
+    const std::size_t rest = copy.pull_index(0, 0);
+    copy.with_data([&](auto *a) {
+      using S = std::remove_pointer_t<decltype(a)>;
+      for (std::size_t c = 0; c < copy.cell_count(); ++c)
+        if (type[c] == kFluid) a[rest + c] = static_cast<S>(static_cast<double>(a[rest + c]) - removal);
+    });
+    stream_collide(copy, *params, nullptr);
+    if (!ctx.sweep_follows) ++not_deferred;
+    ctx.rest_removal += removal;
+  }
+  void after_step(FluidContext &ctx) override {
+    ++steps;
+    if (!owned_posts_equal(copy, ctx.lattice)) ++differing;
+  }
+};
+
+}  // namespace
+
+TEST(LbmMass, SweepTakesOffTheRestRemovalAsItsOwnSweepWould) {
+  // The flume's faces (Navier side walls, whose first layers the sweep
+  // captures), a body force and LES: FluidSolver passes a hook's uniform
+  // removal to the kernel, which takes it off as it reads the rest
+  // populations; the fluid loses exactly removal x nodes per step.
+  BoxBoundaries f;
+  f.face[2].type = f.face[3].type = FaceType::kNavierSlip;
+  f.face[2].slip_length = f.face[3].slip_length = 1.5;
+  f.face[4].type = FaceType::kNoSlip;
+  f.face[5].type = FaceType::kFreeSlip;
+  CollisionParams p;
+  p.tau = 0.52;
+  p.smagorinsky_cs = 0.17;
+  p.bulk_tau = 0.8;
+  p.force[0] = 1e-5;
+  Sim s(24, 8, 12, f, p);
+  randomise(s, 3, 0.02);
+  RestRemovalProbe probe;
+  probe.params = &s.params;
+  probe.removal = 3.7e-6;
+  s.solver.add_hook(&probe);
+  const double m0 = s.mass();
+  for (int t = 0; t < 50; ++t) s.step();
+  const double m1 = s.mass(), nodes = 24.0 * 8.0 * 12.0;
+  std::printf("[ mass ] removal through the sweep, 50 steps: mass change %.6e, expected %.6e\n", m1 - m0,
+              -50 * nodes * probe.removal);
+  EXPECT_EQ(probe.steps, 50);
+  EXPECT_EQ(probe.not_deferred, 0);
+  EXPECT_EQ(probe.differing, 0) << "the sweep's removal differs from a removal sweep before the kernel";
+  EXPECT_LT(std::fabs(m1 - m0 + 50 * nodes * probe.removal) / m0, bound(1e-13, 1e-6));
 }
 
 TEST(LbmLes, SmagorinskyPoiseuilleMatchesEddyViscosityOde) {
