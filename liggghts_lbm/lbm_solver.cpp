@@ -203,6 +203,34 @@ std::string FluidSolver::describe_node(long long g) const {
   return s.str();
 }
 
+namespace {
+
+// Density and velocity of the owned nodes of row (y, z), those of
+// Lattice::moments() bit for bit (row_velocity, lbm_lattice.h), a row at a
+// time: node by node the diagnostics sweep cost 25 ms on a rank of the paper
+// flume (847 000 cells), a quarter of a millisecond per LBM step at its
+// check_every 100.
+struct RowMoments {
+  std::ptrdiff_t post[kQ];
+  std::vector<double> buf;
+  double *rho, *ux, *uy, *uz;
+  explicit RowMoments(const Lattice &L) : buf(4 * static_cast<std::size_t>(L.nx())) {
+    const std::size_t c0 = L.cell(0, 0, 0);
+    for (int i = 0; i < kQ; ++i)
+      post[i] = static_cast<std::ptrdiff_t>(L.post_index(i, c0)) - static_cast<std::ptrdiff_t>(c0);
+    rho = buf.data();
+    ux = rho + L.nx();
+    uy = ux + L.nx();
+    uz = uy + L.nx();
+  }
+  void row(const Lattice &L, int y, int z, const double *force) {
+    const auto base = static_cast<std::ptrdiff_t>(L.cell(0, y, z));
+    L.with_data([&](const auto *A) { row_velocity(A, post, base, L.nx(), force, rho, ux, uy, uz); });
+  }
+};
+
+}  // namespace
+
 FluidDiagnostics FluidSolver::diagnostics() const {
   const Lattice &L = lattice_;
   double sums[5] = {0, 0, 0, 0, 0};  // mass, px, py, pz, count
@@ -212,13 +240,14 @@ FluidDiagnostics FluidSolver::diagnostics() const {
   long long max_drho_node = LLONG_MAX;
   long long bad = LLONG_MAX;
   const long long gnx = decomp_.global_nodes[0], gny = decomp_.global_nodes[1];
+  RowMoments rm(L);
   for (int z = 0; z < L.nz(); ++z)
-    for (int y = 0; y < L.ny(); ++y)
+    for (int y = 0; y < L.ny(); ++y) {
+      rm.row(L, y, z, collision_.force);
       for (int x = 0; x < L.nx(); ++x) {
         const std::size_t c = L.cell(x, y, z);
         if (L.node_type(c) != kFluid) continue;
-        double rho, u[3];
-        L.moments(c, collision_.force, rho, u);
+        const double rho = rm.rho[x], u[3] = {rm.ux[x], rm.uy[x], rm.uz[x]};
         const long long g =
             ((static_cast<long long>(z) + L.offset(2)) * gny + (y + L.offset(1))) * gnx + (x + L.offset(0));
         if (!std::isfinite(rho) || !std::isfinite(u[0]) || !std::isfinite(u[1]) || !std::isfinite(u[2])) {
@@ -241,6 +270,7 @@ FluidDiagnostics FluidSolver::diagnostics() const {
           max_drho_node = g;
         }
       }
+    }
   MPI_Comm comm = decomp_.comm;
   double gsums[5];
   MPI_Allreduce(sums, gsums, 5, MPI_DOUBLE, MPI_SUM, comm);
@@ -333,15 +363,16 @@ void FluidSolver::plane_profile(int axis, std::vector<double> &rows, std::vector
   const Lattice &L = lattice_;
   const int n = decomp_.global_nodes[axis];
   std::vector<double> local(static_cast<std::size_t>(5) * n, 0.0);
+  RowMoments rm(L);
   for (int z = 0; z < L.nz(); ++z)
-    for (int y = 0; y < L.ny(); ++y)
+    for (int y = 0; y < L.ny(); ++y) {
+      rm.row(L, y, z, collision_.force);
       for (int x = 0; x < L.nx(); ++x) {
         const std::size_t c = L.cell(x, y, z);
         if (L.node_type(c) != kFluid) continue;
         const int xyz[3] = {x, y, z};
         const int k = xyz[axis] + L.offset(axis);
-        double rho, u[3];
-        L.moments(c, collision_.force, rho, u);
+        const double rho = rm.rho[x], u[3] = {rm.ux[x], rm.uy[x], rm.uz[x]};
         double *r = &local[static_cast<std::size_t>(5) * k];
         r[0] += u[0];
         r[1] += u[1];
@@ -349,6 +380,7 @@ void FluidSolver::plane_profile(int axis, std::vector<double> &rows, std::vector
         r[3] += rho;
         r[4] += 1.0;
       }
+    }
   std::vector<double> global(local.size());
   MPI_Allreduce(local.data(), global.data(), static_cast<int>(local.size()), MPI_DOUBLE, MPI_SUM, decomp_.comm);
   rows.assign(static_cast<std::size_t>(4) * n, 0.0);
