@@ -127,7 +127,8 @@ bool sphere_beyond(const Sphere &a, const Sphere &v, double tol2, const bool per
   double d2 = 0.0;
   for (int d = 0; d < 3; ++d) {
     double dd = a.centre[d] - v.centre[d];
-    if (periodic[d]) dd -= length[d] * std::round(dd / length[d]);
+    // minimum image; below half a box length the rounding gives 0 (a division saved per sphere)
+    if (periodic[d] && !(std::fabs(dd) < 0.5 * length[d])) dd -= length[d] * std::round(dd / length[d]);
     d2 += dd * dd;
   }
   return a.id != v.id || a.radius != v.radius || d2 > tol2;
@@ -143,6 +144,11 @@ bool ParticleCoupling::sphere_moved(const Sphere &s, const bool periodic[3], con
   const double tol = options_.cache_tolerance;
   if (!(tol > 0.0) || s.body < 0 || s.body >= static_cast<int>(cache_.size()) || !cache_[s.body].built) return true;
   const std::vector<Sphere> &view = cache_[s.body].view;  // by id
+  if (view.empty()) return true;
+  // a body's spheres have consecutive ids (LIGGGHTS inserts them together): try that slot first
+  const long long k = static_cast<long long>(s.id) - view.front().id;
+  if (k >= 0 && k < static_cast<long long>(view.size()) && view[static_cast<std::size_t>(k)].id == s.id)
+    return sphere_beyond(s, view[static_cast<std::size_t>(k)], tol * tol, periodic, length);
   const auto it = std::lower_bound(view.begin(), view.end(), s.id,
                                    [](const Sphere &v, int id) { return v.id < id; });
   if (it == view.end() || it->id != s.id) return true;

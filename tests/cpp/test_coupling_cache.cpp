@@ -278,3 +278,43 @@ TEST(CouplingCache, BodyWithoutSpheresIsSkipped) {
   for (std::size_t k = 0; k < cached.size(); ++k) EXPECT_EQ(cached[k], uncached[k]) << k;
   EXPECT_EQ(cached[3], 0.0);  // body 1 feels nothing
 }
+
+TEST(CouplingCache, SphereMovedFindsItsViewSphereWhateverTheIds) {
+  // sphere_moved() looks a sphere up in its body's view (sorted by id) at
+  // id - first id, then by binary search: a body with consecutive ids, one
+  // with gaps and unordered input, and a sphere the view does not have
+  cpltest::Sim s(24, 24, 24, 0.6);
+  s.cpl.options().cache_tolerance = 0.25;
+  const double zero[3] = {0, 0, 0};
+  s.init_uniform(1.0, zero);
+  std::vector<Sphere> sp;
+  std::vector<Body> bodies{cpltest::body_at(6, 12, 12), cpltest::body_at(17, 12, 12)};
+  const int ids[2][3] = {{40, 41, 42}, {9, 3, 25}};
+  for (int b = 0; b < 2; ++b)
+    for (int k = 0; k < 3; ++k) {
+      Sphere q = cpltest::sphere(bodies[b].xcm[0] - 1.5 + 1.5 * k, 12.0, 12.0, 1.4, b);
+      q.id = ids[b][k];
+      sp.push_back(q);
+    }
+  s.cpl.set_particles(sp, bodies);
+  s.step();  // builds both views
+  const bool periodic[3] = {true, true, true};
+  const double length[3] = {24.0, 24.0, 24.0};
+  for (const Sphere &q : sp) {
+    Sphere a = q;
+    a.centre[1] += 0.2;  // below the tolerance
+    EXPECT_FALSE(s.cpl.sphere_moved(a, periodic, length)) << "id " << q.id;
+    a.centre[0] += 24.0;  // the same point, one box length on
+    EXPECT_FALSE(s.cpl.sphere_moved(a, periodic, length)) << "id " << q.id << " at its periodic image";
+    a.centre[2] += 0.3;  // now 0.36 dx away
+    EXPECT_TRUE(s.cpl.sphere_moved(a, periodic, length)) << "id " << q.id;
+    Sphere r = q;
+    r.radius += 0.1;  // another sphere under the same id
+    EXPECT_TRUE(s.cpl.sphere_moved(r, periodic, length)) << "id " << q.id;
+  }
+  Sphere stranger = sp[4];
+  stranger.id = 4;  // between the second body's ids, not in its view
+  EXPECT_TRUE(s.cpl.sphere_moved(stranger, periodic, length));
+  stranger.id = 43;  // one past the first body's ids, in the second body
+  EXPECT_TRUE(s.cpl.sphere_moved(stranger, periodic, length));
+}
