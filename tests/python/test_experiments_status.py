@@ -124,3 +124,32 @@ def test_status_sees_the_run_process_and_a_restart_past_the_log(tmp_path):
         wrapper.kill()
         proc.wait()
         wrapper.wait()
+
+
+def test_resume_averages_over_the_window_of_the_decks_own_scale(monkeypatch, tmp_path):
+    """`flume --resume` of a paper deck analyses it over the paper's window (the last 30 of 40 s), not
+    over --scale's default (quick: from 1 s, which took in the fill's tail: q* 5.5e-5 instead of -2e-7)."""
+    from pathlib import Path
+
+    from lbmdem.experiments import pipelines, runner
+    from lbmdem.experiments.scales import params
+
+    class Done:
+        returncode, wall_s, log = 0, 1.0, "log"
+
+    seen: list[float] = []
+
+    def fake_analysis(folder, t_average_from=10.0, **kw):
+        seen.append(t_average_from)
+        return {"slope": 0.05, "tau_star": 0.1, "q_star": 0.0, "t_average_from": t_average_from}
+
+    monkeypatch.setattr(runner, "resume_deck", lambda *a, **k: Done())
+    monkeypatch.setattr(runner, "find_executable", lambda *a, **k: Path("liggghts_lbm"))
+    monkeypatch.setattr(pipelines, "analyse_flume", fake_analysis)
+    repo = Path(__file__).resolve().parents[2]
+    for scale in ("paper", "quick"):
+        deck = sorted((repo / "inputs" / "flume" / scale).glob("S0.0*_sk0.7"))[0]
+        ns = build_parser_for_pipeline().parse_args(["flume", "--resume", str(deck)])
+        assert ns.func(ns) == 0
+        assert seen[-1] == params(scale, "flume")["t_average_from"], scale
+    assert seen == [10.0, 1.0]

@@ -323,7 +323,7 @@ def cmd_status(args: argparse.Namespace) -> int:
 
 def cmd_flume(args: argparse.Namespace) -> int:
     from lbmdem.experiments.pipelines import analyse_flume
-    from lbmdem.experiments.scales import params
+    from lbmdem.experiments.scales import params, scale_of
 
     if args.resume:
         from lbmdem.experiments.decks import Deck
@@ -334,8 +334,11 @@ def cmd_flume(args: argparse.Namespace) -> int:
         print(f"{d.folder}: exit {res.returncode} after {res.wall_s:.0f} s (log {res.log})")
         if res.returncode:
             return res.returncode
-        r = analyse_flume(d.folder, t_average_from=params(args.scale, "flume")["t_average_from"])
-        print(f"S = {r['slope']}: tau* = {r['tau_star']:.4f}, q* = {r['q_star']:.4g}")
+        # the averaging window of the scale the deck was written at, not of --scale's default
+        scale = scale_of(d.meta, "flume") or args.scale
+        r = analyse_flume(d.folder, t_average_from=params(scale, "flume")["t_average_from"])
+        print(f"S = {r['slope']}: tau* = {r['tau_star']:.4f}, q* = {r['q_star']:.4g} (averaged from "
+              f"t = {r['t_average_from']:g} s, the {scale} scale's window)")
         return 0
     decks = _flume_decks(args)
     if not args.run:

@@ -74,3 +74,13 @@ def params(scale: str, experiment: str) -> dict[str, Any]:
         return dict(SCALES[scale][experiment])
     except KeyError:
         raise KeyError(f"unknown scale/experiment {scale}/{experiment} (scales: {', '.join(SCALES)})") from None
+
+
+def scale_of(meta: dict[str, Any], experiment: str) -> str | None:
+    """The scale a deck was written at (its deck.json meta: the same box and simulated time), or None."""
+    for name, exps in SCALES.items():
+        p = exps.get(experiment)
+        if p is not None and all(k in meta and abs(float(meta[k]) - float(p[k])) <= 1e-9 * max(1.0, abs(float(p[k])))
+                                 for k in ("L", "H", "sim_time")):
+            return name
+    return None
