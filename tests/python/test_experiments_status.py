@@ -79,6 +79,26 @@ def test_status_of_a_stopped_run(tmp_path, capsys):
     assert ns.func(ns) == 2
 
 
+def test_status_of_a_finished_run(tmp_path):
+    """LIGGGHTS 3.8 ends a run with its loop statistics and prints no ``Total wall time``: a run whose last
+    table was closed by ``Loop time of`` at the deck's last step is finished; one still at its last row is not."""
+    tail = ("   60000    20000  0.0012498634           90.0     0.80        0.1300\n"
+            "Loop time of 90 on 2 procs for 48000 steps with 20000 atoms\n"
+            "Neighbor list builds = 34\nDangerous builds = 0\n")
+    d = _folder(tmp_path, LOG + tail)
+    old = time.time() - 60
+    os.utime(d / "log.flume", (old, old))
+    st = run_status(d)
+    assert st.finished and st.step == 60000 and st.state == "finished"
+    (d / "log.flume").write_text(LOG + tail.split("Loop")[0])  # the last row written, the run not closed
+    os.utime(d / "log.flume", (old, old))
+    st = run_status(d)
+    assert not st.finished and st.state.startswith("running (or stopped")
+    short = _folder(tmp_path / "short", LOG + "Loop time of 42 on 2 procs for 12000 steps with 20000 atoms\n")
+    os.utime(short / "log.flume", (old, old))
+    assert run_status(short).finished and run_status(short).state != "finished"  # closed, but at 24000 of 60000
+
+
 def test_resume_picks_the_restart_status_reports(tmp_path):
     """A run started by hand logs to log.flume, not log.run*: the resume rule must still see how far it got,
     and so continue from the same restart file ``status`` names (18000, not the older 12000)."""

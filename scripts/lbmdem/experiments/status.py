@@ -2,7 +2,7 @@
 
 Reads what a deck folder already holds -- deck.json (total steps, DEM time step), the LIGGGHTS logs
 (``log.*`` and ``stdout*.txt``: thermo tables, fix lbm/fluid's ``dt_lbm = ... = N DEM step(s)`` line, ERROR lines, the
-final ``Total wall time``) and the restart files -- and reports the step and simulated time reached,
+``Loop time of`` that closes each ``run``) and the restart files -- and reports the step and simulated time reached,
 the recent speed in ms per LBM step with the time still to go, the largest fluid speed and Mach
 number the thermo output saw (the flume decks print ``f_lbm[5] f_lbm[6]``) against the deck's Mach
 limit, the newest complete restart file and the command that continues from it. Nothing is run or
@@ -32,6 +32,7 @@ class Segment:
 
     columns: list[str]
     rows: list[list[float]] = field(default_factory=list)
+    closed: bool = False  # its ``run`` ended: LIGGGHTS printed ``Loop time of`` after the last row
 
     def column(self, name: str) -> list[float] | None:
         """Values of a column; ``f_ID[i]`` is also found under LIGGGHTS' header name ``ID[i]``."""
@@ -58,7 +59,7 @@ class RunStatus:
     mach_limit: float
     restart: tuple[int, Path] | None
     errors: list[str]
-    finished: bool
+    finished: bool  # the newest log's last run command ended (its table closed by "Loop time of")
     log_age_s: float | None  # seconds since the newest log was written
     experiment: str = ""  # deck.json meta "experiment"
     pids: list[int] = field(default_factory=list)  # LIGGGHTS processes working in the folder now
@@ -105,6 +106,7 @@ def read_segments(text: str) -> list[Segment]:
         if current is None or not words:
             continue
         if line.startswith("Loop time of"):
+            current.closed = True
             current = None
             continue
         if len(words) != len(current.columns):
@@ -170,12 +172,15 @@ def run_status(folder: str | Path) -> RunStatus:
     finished = False
     for log in logs:
         text = log.read_text(errors="replace")
-        segments += read_segments(text)
         m = DT_LBM_RE.search(text)
         if m:
             every = int(m.group(1))
         errors += [ln.strip() for ln in text.splitlines() if ln.startswith("ERROR")]
-        finished = "Total wall time" in text  # of the newest log, read last
+        # of the newest log, read last: LIGGGHTS 3.8 prints no ``Total wall time``; a run is over when
+        # its last table was closed by ``Loop time of``
+        own = read_segments(text)
+        segments += own
+        finished = bool(own) and own[-1].closed
     step = int(max((s.rows[-1][0] for s in segments), default=0))
     # LIGGGHTS' -log file is block-buffered: a restart file written since its last thermo row is the
     # better lower bound on the step reached (the file of that step may still be being written)
