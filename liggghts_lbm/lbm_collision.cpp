@@ -24,6 +24,10 @@
 //     (collide_rest, collide_pair), storing into the post slots.
 // Both paths use the same node_moments / collide_pair / collide_rest, so the
 // LES kernel with Cs = 0 reproduces the fused path bit for bit (tested).
+// Pass 2 touches no new memory, so while it computes the two-pass kernel
+// prefetches the next row's lines of the chunk (prefetch_next_row), spread
+// over pass 2; without it pass 1 waited on memory and pass 2 on the ALUs, one
+// after the other.
 // Storage type T (double or float) and arithmetic type R are template
 // parameters: double storage computes in double, float storage in float
 // (docs/lbm_core.md: measured error and speed of both). Every
@@ -40,6 +44,7 @@
 #include <vector>
 
 #include "lbm_boundary.h"
+#include "lbm_prefetch.h"
 
 #if defined(__AVX__) || defined(__SSE2__)
 #include <immintrin.h>
@@ -405,10 +410,11 @@ inline void pass_pair(const T *const *s, T *const *d, int n, const RowBuffers<R>
   }
 }
 
-template <class T, class R, bool LES, int FORCE, bool BULK, int... P>
+// The 9 pair loops, after_pair(p) after the p-th (p = 0..8).
+template <class T, class R, bool LES, int FORCE, bool BULK, class After, int... P>
 inline void pass_all_pairs(const T *const *s, T *const *d, int n, const RowBuffers<R> &b, const KernelConsts<R> &k,
-                           std::integer_sequence<int, P...>) {
-  (pass_pair<T, R, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), ...);
+                           After &&after_pair, std::integer_sequence<int, P...>) {
+  ((pass_pair<T, R, 2 * P + 1, LES, FORCE, BULK>(s, d, n, b, k), after_pair(P)), ...);
 }
 
 template <int I, class T, class R, int FORCE, bool BULK>
@@ -420,7 +426,7 @@ __attribute__((always_inline)) inline void state_pair(const R (&g)[kQ], const No
   d[I + 1][x] = T(c);
 }
 
-// One loop over the nodes of a chunk: loads, the node state and the
+// One loop over the nodes [x0, n) of a chunk: loads, the node state and the
 // collision of the rest population and the 9 pairs, stores.
 //   FROM_BUFFERS = false (the fused kernel: no LES, no bulk viscosity): the
 //     state from node_moments in registers, 19 loads and 19 stores per node;
@@ -429,7 +435,7 @@ __attribute__((always_inline)) inline void state_pair(const R (&g)[kQ], const No
 //     LES rates from the row buffers of pass 1.
 // Same functions as pass_rest / pass_pair (bitwise identical results).
 template <class T, class R, bool LES, int FORCE, bool BULK, bool FROM_BUFFERS, bool DIAG>
-inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
+inline void pass_collide(const T *const *s, T *const *dp, int x0, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
   static_assert(FROM_BUFFERS || (!LES && !BULK), "LES and bulk viscosity need the moments pass");
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
@@ -457,7 +463,7 @@ inline void pass_collide(const T *const *s, T *const *dp, int n, RowBuffers<R> &
   R *__restrict bqy = b.qy;
   R *__restrict bqz = b.qz;
 #pragma GCC ivdep
-  for (int x = 0; x < n; ++x) {
+  for (int x = x0; x < n; ++x) {
     const R g[kQ] = {R(s0[x]),  R(s1[x]),  R(s2[x]),  R(s3[x]),  R(s4[x]),  R(s5[x]),  R(s6[x]),
                      R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
                      R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
@@ -570,6 +576,30 @@ void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, 
 // see ordinary read rows s[i] and write rows d[i] (which alias s[opp(i)]:
 // every store of node x depends on all its loads, so no store can overtake a
 // load of the same slot).
+// Prefetch of the lines [l0, l1) of the next row's 19 streams, the lines
+// counted from the one holding the first node; a row of n nodes spans at most
+// row_lines(n) of them.
+constexpr int kLine = 64;
+template <class T>
+int row_lines(int n) {
+  return (n * static_cast<int>(sizeof(T)) + kLine - 1) / kLine + 1;
+}
+template <class T>
+inline void prefetch_next_row(const T *const *next, int l0, int l1) {
+  for (int i = 0; i < kQ; ++i) {
+    const char *line = reinterpret_cast<const char *>(
+        reinterpret_cast<std::uintptr_t>(next[i]) & ~static_cast<std::uintptr_t>(kLine - 1));
+    for (int l = l0; l < l1; ++l) prefetch_read(line + l * kLine);
+  }
+}
+
+// Pass 2 without body force in spans of 4 lines per stream, each after the
+// prefetch of the same span of the next row (periodic 128^3, AVX-512, 1 core,
+// kernel MLUPS without -> with, 2 alternated rounds, 2026-12-24: TRT 84 -> 102
+// (double), 158 -> 210 (single); TRT + LES 85 -> 93, 159 -> 187). All of the
+// next row before pass 2, or spans of 2 lines, gained less.
+constexpr int kPrefetchSpanBytes = 4 * kLine;
+
 template <class T, class R, bool LES, int FORCE, bool BGK, bool BULK>
 void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *force, double rest_removal,
                 StepDiagnostics *diag) {
@@ -601,6 +631,11 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *forc
     for (int y = 0; y < ny; ++y) {
       const std::size_t base = lat.cell(0, y, z);
       const std::uint8_t *t = type + base;
+      // the row swept next: (y + 1, z), or the first of the next plane; none after the last
+      const std::ptrdiff_t ahead = y + 1 < ny   ? static_cast<std::ptrdiff_t>(lat.stride_y())
+                                   : z + 1 < nz ? static_cast<std::ptrdiff_t>(lat.cell(0, 0, z + 1)) -
+                                                      static_cast<std::ptrdiff_t>(base)
+                                                : 0;
       int x = 0;
       while (x < nx) {
         if (t[x] != kFluid) {
@@ -653,20 +688,40 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *forc
         constexpr bool kFused = kFusedPlainKernel && !LES && FORCE == kNoForce && !BULK;
         if constexpr (kFused) {
           if (diag)
-            pass_collide<T, R, false, FORCE, false, false, true>(s, d, n, b, k);
+            pass_collide<T, R, false, FORCE, false, false, true>(s, d, 0, n, b, k);
           else
-            pass_collide<T, R, false, FORCE, false, false, false>(s, d, n, b, k);
+            pass_collide<T, R, false, FORCE, false, false, false>(s, d, 0, n, b, k);
         } else {
           pass_moments<T, R, LES, FORCE, BULK, BGK>(s, n, b, k);
+          const T *next[kQ];
+          for (int i = 0; i < kQ; ++i) next[i] = s[i] + ahead;
+          const int lines = ahead ? row_lines<T>(n) : 0;
           // pass 2 in one loop without body force (periodic 128^3, one core:
           // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop
           // per pair with it (the fused loop's register pressure: single
           // TRT + force -28 %, LES + bulk + force equal)
           if constexpr (FORCE == kNoForce) {
-            pass_collide<T, R, LES, FORCE, BULK, true, false>(s, d, n, b, k);
+            constexpr int span = kPrefetchSpanBytes / static_cast<int>(sizeof(T));
+            for (int x0 = 0; x0 < n; x0 += span) {
+              const int x1 = n - x0 > span ? x0 + span : n;
+              if (lines) prefetch_next_row(next, x0 / span * (span * static_cast<int>(sizeof(T)) / kLine),
+                                           x1 == n ? lines : x1 / span * (span * static_cast<int>(sizeof(T)) / kLine));
+              pass_collide<T, R, LES, FORCE, BULK, true, false>(s, d, x0, x1, b, k);
+            }
           } else {
+            // the next row's lines, a ninth after each pair loop (flume deck:
+            // 240 x 21 x 300, Navier walls, force; AVX-512, 1 core, kernel
+            // MLUPS without -> with, 2 alternated rounds, 2026-12-24: TRT +
+            // LES + bulk 59 -> 76 (double), 110 -> 140 (single); TRT 78 -> 99,
+            // 135 -> 170. Half before the rest population and half after the
+            // pairs gained less in double.)
             pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
-            pass_all_pairs<T, R, LES, FORCE, BULK>(s, d, n, b, k, std::make_integer_sequence<int, 9>{});
+            pass_all_pairs<T, R, LES, FORCE, BULK>(
+                s, d, n, b, k,
+                [&](int p) {
+                  if (lines) prefetch_next_row(next, p * lines / 9, (p + 1) * lines / 9);
+                },
+                std::make_integer_sequence<int, 9>{});
           }
         }
         if (diag) {
