@@ -32,6 +32,8 @@
 
 #include <algorithm>
 
+#include "lbm_prefetch.h"
+
 namespace lbm {
 namespace {
 
@@ -147,9 +149,29 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
   }
   const int w = hi[0] - lo[0] + 1;
   const FaceType ft = fb.type;
+  // The rows of a y face are a z plane apart: the hardware prefetchers see
+  // each as a new stream. The next row's lines of every direction's source
+  // and target are fetched while this row is worked on (flume deck, AVX-512,
+  // 1 core, 3 alternated rounds, 2026-12-24: the walls' time -21 % in single,
+  // -3..-6 % in double).
+  const int row_lines = (w * static_cast<int>(sizeof(T)) + 63) / 64 + 1;
+  auto prefetch_row = [&](std::ptrdiff_t cn) {
+    for (int k = 0; k < ndirs; ++k) {
+      const char *to = reinterpret_cast<const char *>(A + (pull[k] + cn));
+      const char *from = reinterpret_cast<const char *>(A + (bb[k] + cn));
+      for (int l = 0; l < row_lines; ++l) {
+        prefetch_write(to + 64 * l);
+        prefetch_read(from + 64 * l);
+      }
+    }
+  };
   for (int z = lo[2]; z <= hi[2]; ++z)
     for (int y = lo[1]; y <= hi[1]; ++y) {
       const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z));
+      if (y < hi[1])
+        prefetch_row(static_cast<std::ptrdiff_t>(lat.cell(lo[0], y + 1, z)));
+      else if (z < hi[2])
+        prefetch_row(static_cast<std::ptrdiff_t>(lat.cell(lo[0], lo[1], z + 1)));
       // restrict: the rows of different directions never overlap, and
       // without it every store could alias the node types (char aliasing)
       const std::uint8_t *__restrict t = type + c0;
