@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "lbm_prefetch.h"
+
 namespace lbm {
 
 namespace {
@@ -70,6 +72,10 @@ struct Indexer {
   }
 };
 
+// A face normal to x is one cell per row, a row (one cache line) apart:
+// its cells are fetched kRowsAhead rows ahead.
+constexpr int kRowsAhead = 8;
+
 template <typename T>
 std::size_t pack(const T *data, std::size_t stride, const int *comps, int nc, const int lo[3], const int hi[3],
                  const Indexer &ix, T *buf) {
@@ -80,6 +86,7 @@ std::size_t pack(const T *data, std::size_t stride, const int *comps, int nc, co
     for (int z = lo[2]; z <= hi[2]; ++z)
       for (int y = lo[1]; y <= hi[1]; ++y) {
         const T *row = base + ix(lo[0], y, z);
+        if (w == 1 && y + kRowsAhead <= hi[1]) prefetch_read(base + ix(lo[0], y + kRowsAhead, z));
         for (int x = 0; x < w; ++x) buf[p++] = row[x];
       }
   }
@@ -96,6 +103,7 @@ void unpack(T *data, std::size_t stride, const int *comps, int nc, const int lo[
     for (int z = lo[2]; z <= hi[2]; ++z)
       for (int y = lo[1]; y <= hi[1]; ++y) {
         T *row = base + ix(lo[0], y, z);
+        if (w == 1 && y + kRowsAhead <= hi[1]) prefetch_write(base + ix(lo[0], y + kRowsAhead, z));
         if (fluid_to_ghost) {
           for (int x = 0; x < w; ++x) {
             const T v = buf[p++];
