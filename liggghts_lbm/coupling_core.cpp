@@ -266,6 +266,11 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
     std::stable_sort(bc.view.begin(), bc.view.end(), [](const Sphere &a, const Sphere &c) { return a.id < c.id; });
     sphere_box(bc.view.data(), bc.view.size(), bc.box);
   }
+  moved_boxes_.clear();
+  for (std::size_t m = 0; m < moved_list.size(); ++m) {
+    moved_boxes_.insert(moved_boxes_.end(), old_box.begin() + 6 * m, old_box.begin() + 6 * (m + 1));
+    moved_boxes_.insert(moved_boxes_.end(), cache_[moved_list[m]].box, cache_[moved_list[m]].box + 6);
+  }
   // Neighbours of moved bodies: a link of body B reads the types and flags of
   // nodes up to two nodes from B's solid nodes; the nodes a moved body M
   // changes lie in M's old and new boxes.
@@ -1026,6 +1031,36 @@ bool ParticleCoupling::prepare_geometry(FluidContext &ctx) {
   timing_.cache += seconds_since(t0);
   selected_ = true;
   return !dirty_.empty();
+}
+
+// Every node a moved body covers, uncovers or refills (and every node its
+// rebuilt neighbours claim from it) lies in its old or new box; a refill
+// reads the nodes next to the refilled one. Such a node in the boundary layer
+// of a copied face changes the neighbour's ghost copy; one next to it reads
+// the ghost layer. Two nodes of margin cover both.
+bool ParticleCoupling::changes_reach_halo(const FluidContext &ctx) const {
+  const Lattice &lat = ctx.lattice;
+  const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
+  const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
+  double length[3];
+  for (int d = 0; d < 3; ++d)
+    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+  for (int f = 0; f < 6; ++f) {
+    if (!ctx.ghost_copy[f]) continue;
+    const int d = f / 2;
+    double layer[6];  // the face's ghost and boundary layers, global node index space
+    for (int e = 0; e < 3; ++e) {
+      layer[e] = off[e] - 1.0;
+      layer[3 + e] = off[e] + n[e] + 0.0;
+    }
+    if (f % 2 == 0)
+      layer[3 + d] = off[d] + 0.0;
+    else
+      layer[d] = off[d] + n[d] - 1.0;
+    for (std::size_t k = 0; k < moved_boxes_.size(); k += 6)
+      if (boxes_meet(&moved_boxes_[k], layer, 2.0 + 1e-9, ctx.periodic, length)) return true;
+  }
+  return false;
 }
 
 void ParticleCoupling::update_geometry(FluidContext &ctx) {

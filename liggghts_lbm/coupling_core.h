@@ -165,6 +165,10 @@ class ParticleCoupling : public CouplingHook {
   // particles only); true if any is, i.e. update_geometry will flag, cover or
   // refill nodes. update_geometry() decides itself when this was not called.
   bool prepare_geometry(FluidContext &context) override;
+  // After prepare_geometry(): whether a body rebuilt this step, at its old or
+  // its new place, comes within two nodes of the boundary layer of a face
+  // whose ghost layer copies owned nodes (FluidContext::ghost_copy).
+  bool changes_reach_halo(const FluidContext &context) const override;
   // Phase 1 (steps 1-2 above): flags, removal of covered and refill of
   // uncovered OWNED nodes; ghost cells only get their flags (from the
   // geometry, identically on every rank). The caller then re-exchanges the
@@ -288,6 +292,8 @@ class ParticleCoupling : public CouplingHook {
   std::size_t cells_ = 0;
   int n_[3] = {0, 0, 0};
   bool geometry_done_ = false;  // update_geometry() ran, before_collide() pending
+  // select_bodies(): the old and new boxes (global, 6 each) of the bodies moved this step
+  std::vector<double> moved_boxes_;
   bool selected_ = false;       // prepare_geometry() ran, update_geometry() pending
 };
 

@@ -349,6 +349,11 @@ bool FixLbmCouple::hook_prepare_geometry(lbm::FluidContext &ctx) {
   return core_.prepare_geometry(ctx);
 }
 
+bool FixLbmCouple::hook_changes_reach_halo(const lbm::FluidContext &ctx) const {
+  // the first step after read_restart decides in update_geometry: assume the worst
+  return restore_flags_ || !prepared_ || core_.changes_reach_halo(ctx);
+}
+
 void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
   if (!prepared_) gather_particles(ctx);
   prepared_ = false;

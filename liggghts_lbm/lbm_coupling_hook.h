@@ -26,6 +26,9 @@ struct FluidContext {
   // (CollisionParams::rest_removal), with the same arithmetic.
   bool sweep_follows = false;
   double rest_removal = 0.0;
+  // Faces 2d + s (s = 0 lower, 1 upper) of this block whose ghost layer holds
+  // copies of owned nodes (a neighbour rank's or a periodic image), not walls.
+  bool ghost_copy[6] = {true, true, true, true, true, true};
 };
 
 class CouplingHook {
@@ -38,6 +41,14 @@ class CouplingHook {
   // read a population, and FluidSolver exchanges only what the sweep reads
   // (the 5-population halo, once). FluidSolver takes the maximum over ranks.
   virtual bool prepare_geometry(FluidContext & /*context*/) { return true; }
+  // After prepare_geometry returned true: whether this step's changes may
+  // reach a face whose ghost layer copies owned nodes (FluidContext::
+  // ghost_copy): then update_geometry reads ghost cells in full (the refill's
+  // moments) and the copies of changed nodes must be renewed, so FluidSolver
+  // exchanges the full halo before and after it. False (on every rank): the
+  // changes stay inside the block, away from its copied faces, and the
+  // 5-population halo once is enough, as without changes.
+  virtual bool changes_reach_halo(const FluidContext & /*context*/) const { return true; }
   // Phase 1, called every LBM step right after the (first) halo exchange,
   // before the box-face walls: update the solid flags and change OWNED nodes
   // only (remove covered nodes, refill uncovered ones), reading ghost cells as

@@ -105,6 +105,7 @@ FluidContext FluidSolver::context() {
     ctx.body_force[d] = collision_.force[d];
     ctx.body_acceleration_si[d] = params_.body_acceleration_si[d];
   }
+  for (int f = 0; f < 6; ++f) ctx.ghost_copy[f] = !decomp_.is_global_face[f] || decomp_.periodic[f / 2];
   return ctx;
 }
 
@@ -130,13 +131,20 @@ void FluidSolver::step() {
     // A step in which no hook changes the geometry (every body cached) needs
     // neither the full halo (the refill's ghost moments) nor the second
     // exchange: the 5-population halo once, as the fluid alone.
+    // A step whose changes stay away from the copied faces on every rank
+    // (changes_reach_halo) keeps the 5-population halo too.
     FluidContext ctx = context();
-    int changes = 0;
-    for (CouplingHook *h : hooks_) changes |= h->prepare_geometry(ctx) ? 1 : 0;
-    int changes_any = changes;
-    MPI_Allreduce(&changes, &changes_any, 1, MPI_INT, MPI_MAX, decomp_.comm);
+    int mine[2] = {0, 0};  // geometry changes, changes within reach of a copied face
+    for (CouplingHook *h : hooks_) {
+      if (!h->prepare_geometry(ctx)) continue;
+      mine[0] = 1;
+      mine[1] |= h->changes_reach_halo(ctx) ? 1 : 0;
+    }
+    int any[2] = {0, 0};
+    MPI_Allreduce(mine, any, 2, MPI_INT, MPI_MAX, decomp_.comm);
+    const int changes_any = any[0];
     const double tp = MPI_Wtime();
-    const bool full = changes_any != 0 || !halo_inward_;
+    const bool full = (changes_any != 0 && any[1] != 0) || !halo_inward_;
     full_halo_steps_ += full ? 1 : 0;
     if (full)
       halo_->exchange(lattice_);

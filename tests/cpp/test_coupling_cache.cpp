@@ -52,9 +52,22 @@ struct SceneRun {
 // the cache decisions are taken as fix lbm/couple takes them on MPI ranks
 // (ParticleCoupling::sphere_moved per sphere, the sphere count against the
 // view, set_moved_bodies) and only the moved bodies' spheres are handed over.
+// A hook that reports a geometry change every step within reach of the
+// halo: FluidSolver then exchanges the full halo before and after the
+// geometry update at every step, as it did for every change before
+// changes_reach_halo.
+struct FullHaloEveryStep : lbm::CouplingHook {
+  bool prepare_geometry(lbm::FluidContext &) override { return true; }
+  void before_collide(lbm::FluidContext &) override {}
+};
+
+// x_start: grain 0's first xcm; full_halo: the solver's full halo at every step (FullHaloEveryStep).
 SceneRun run_scene(double tolerance, int steps, double jump, int period, bool shuffle, bool wrap = false,
-                   bool caller_decides = false, bool drop_last = false) {
+                   bool caller_decides = false, bool drop_last = false, double x_start = 6.0,
+                   bool full_halo = false) {
   cpltest::Sim s(40, 24, 24, 0.6);
+  FullHaloEveryStep full_hook;
+  if (full_halo) s.solver.add_hook(&full_hook);
   s.set_force(2e-6, 0, 0);
   s.cpl.options().cache_tolerance = tolerance;
   s.cpl.options().mass_conserving = true;
@@ -65,7 +78,7 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
   for (int t = 0; t < steps; ++t) {
     std::vector<Sphere> sp;
     std::vector<Body> bodies;
-    const double x0 = 6.0 + jump * (t / period);
+    const double x0 = x_start + jump * (t / period);
     const double v0[3] = {jump / period, 0.0, 0.0};
     grain(x0, 11.0, 12.0, v0, 0, sp, bodies);
     const double x1 = 12.0 + (wrap && (t / period) % 2 == 1 ? 40.0 : 0.0);
@@ -100,6 +113,7 @@ SceneRun run_scene(double tolerance, int steps, double jump, int period, bool sh
     r.links.push_back(s.cpl.stats().links);
   }
   r.full_halo_steps = s.solver.full_halo_steps();
+  if (full_halo) s.solver.remove_hook(&full_hook);
   return r;
 }
 
@@ -155,7 +169,34 @@ TEST(CouplingCache, JumpingBodyRebuildsItsNeighboursAndMatchesTheUncachedResult)
     ASSERT_EQ(cached.rebuilt[t], expect) << "step " << t;
     ASSERT_EQ(cached.links[t], ref.links[t]) << "step " << t;
   }
-  EXPECT_EQ(cached.full_halo_steps, steps / period);  // the first step and the jumps
+  // the first step only: grain 0 jumps 4 dx and more away from the periodic faces
+  EXPECT_EQ(cached.full_halo_steps, 1);
+}
+
+TEST(CouplingCache, ChangesAwayFromTheCopiedFacesKeepTheInwardHaloBitwise) {
+  // The 5-population halo once, where a step's changes stay two nodes and
+  // more away from every face whose ghost layer is a copy (here the periodic
+  // images), gives bitwise the result of the full halo before and after the
+  // geometry update at every step. Grain 0 starts in the middle (never near a
+  // face) or jumps across the periodic seam in x (there the full halo runs).
+  const int steps = 300, period = 10;
+  for (const double x_start : {14.0, 31.0}) {
+    const SceneRun full = run_scene(0.1, steps, 0.37, period, false, false, false, false, x_start, true);
+    const SceneRun mixed = run_scene(0.1, steps, 0.37, period, false, false, false, false, x_start, false);
+    for (std::size_t k = 0; k < full.force.size(); ++k) {
+      ASSERT_EQ(full.force[k], mixed.force[k]) << "x_start " << x_start << " force entry " << k;
+      ASSERT_EQ(full.torque[k], mixed.torque[k]) << "x_start " << x_start << " torque entry " << k;
+    }
+    EXPECT_EQ(full.full_halo_steps, steps);
+    if (x_start < 20.0) {
+      EXPECT_EQ(mixed.full_halo_steps, 1);
+    } else {
+      // grain 0's box, x - 3.4 to x + 3.5, comes within 2 nodes of the upper
+      // face's layers (x = 39, 40) from xcm 33.5 on, i.e. from its 7th jump
+      // (31 + 7 x 0.37 = 33.6) to the last (41.7): the first step and 23 jumps
+      EXPECT_EQ(mixed.full_halo_steps, 1 + 23) << "x_start " << x_start;
+    }
+  }
 }
 
 TEST(CouplingCache, SphereOrderChangingEveryStepChangesOnlyTheSummationOrder) {
