@@ -577,7 +577,9 @@ void ParticleCoupling::refill(FluidContext &ctx) {
     }
     double m = 0.0, jm[3] = {0.0, 0.0, 0.0};
     for (int j = 0; j < kQ; ++j) {
-      lat.set_post(j, s.c, fnew[j]);
+      // set_post() without clearing the wall captures: update_geometry marks
+      // the rows its changes reach (mark_changed_wall_rows)
+      lat.set_raw(lat.post_index(j, s.c), fnew[j] - kWeight[j]);
       m += fnew[j];
       jm[0] -= kCx[j] * fnew[j];
       jm[1] -= kCy[j] * fnew[j];
@@ -985,6 +987,7 @@ void ParticleCoupling::restore_previous_step(const std::vector<Sphere> &spheres,
   // flag with the previous step's particles (the current ones are kept aside),
   // turn the owned ones into kSolid as refill() would have, account nothing;
   // no body is left built, so the next step rebuilds them all from these flags
+  ctx.lattice.invalidate_wall_captures();  // node types anywhere
   std::vector<Sphere> current_spheres = std::move(spheres_);
   std::vector<Body> current_bodies = std::move(bodies_);
   spheres_ = spheres;
@@ -1063,6 +1066,37 @@ bool ParticleCoupling::changes_reach_halo(const FluidContext &ctx) const {
   return false;
 }
 
+void ParticleCoupling::mark_changed_wall_rows(FluidContext &ctx) const {
+  Lattice &lat = ctx.lattice;
+  const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
+  const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
+  double length[3];
+  for (int d = 0; d < 3; ++d)
+    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+  constexpr double kMargin = 2.0;
+  for (const WallCapture &c : lat.wall_captures()) {
+    const int d = c.face / 2, e = d == 1 ? 2 : 1;  // normal, row index b's dimension
+    double layers[6];  // the capture's two layers (global node index space)
+    for (int k = 0; k < 3; ++k) {
+      layers[k] = off[k] - 1.0;
+      layers[3 + k] = off[k] + n[k] + 0.0;
+    }
+    layers[d] = c.face % 2 ? off[d] + n[d] - 2.0 : off[d] + 0.0;
+    layers[3 + d] = layers[d] + 1.0;
+    for (std::size_t k = 0; k < moved_boxes_.size(); k += 6) {
+      const double *box = &moved_boxes_[k];
+      if (!boxes_meet(box, layers, kMargin + 1e-9, ctx.periodic, length)) continue;
+      // the rows of the box's range along b, at every periodic image
+      const int kmax = ctx.periodic[e] ? 1 : 0;
+      for (int im = -kmax; im <= kmax; ++im) {
+        const double lo = box[e] + im * length[e] - kMargin - off[e], hi = box[3 + e] + im * length[e] + kMargin - off[e];
+        if (hi < 0.0 || lo > n[e] - 1.0) continue;
+        lat.invalidate_wall_capture_rows(c.face, static_cast<int>(std::floor(lo)), static_cast<int>(std::ceil(hi)));
+      }
+    }
+  }
+}
+
 void ParticleCoupling::update_geometry(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   size_for(lat);
@@ -1087,6 +1121,7 @@ void ParticleCoupling::update_geometry(FluidContext &ctx) {
     for (const SolidCell &s : cache_[b].cells_prev) owner_prev_[s.c] = owner_[s.c];
     for (const SolidCell &s : cache_[b].cells) owner_prev_[s.c] = owner_[s.c];
   }
+  if (!dirty_.empty()) mark_changed_wall_rows(ctx);
   timing_.refill += seconds_since(t0);
   geometry_done_ = true;
 }

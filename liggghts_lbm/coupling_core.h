@@ -169,6 +169,9 @@ class ParticleCoupling : public CouplingHook {
   // its new place, comes within two nodes of the boundary layer of a face
   // whose ghost layer copies owned nodes (FluidContext::ghost_copy).
   bool changes_reach_halo(const FluidContext &context) const override;
+  // update_geometry() marks the wall-capture rows its changes reach itself
+  // (mark_changed_wall_rows), for FluidSolver and direct callers alike.
+  void invalidate_changed_wall_rows(FluidContext & /*context*/) const override {}
   // Phase 1 (steps 1-2 above): flags, removal of covered and refill of
   // uncovered OWNED nodes; ghost cells only get their flags (from the
   // geometry, identically on every rank). The caller then re-exchanges the
@@ -236,6 +239,10 @@ class ParticleCoupling : public CouplingHook {
   };
 
   void size_for(const Lattice &lat);  // flag arrays and block extents for this lattice
+  // The rows of each wall capture (Lattice::wall_captures) that a moved
+  // body's old or new box comes within two nodes of, in the capture's two
+  // layers, are marked stale: every node update_geometry changes lies there.
+  void mark_changed_wall_rows(FluidContext &context) const;
   // mass_global with Bouzidi links: the links' excess (link_excess_, sum over
   // this rank's links of val - fout - m_w) is taken off every owned fluid
   // node's rest population (pull slot), `per_node` each

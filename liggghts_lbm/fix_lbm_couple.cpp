@@ -354,6 +354,10 @@ bool FixLbmCouple::hook_changes_reach_halo(const lbm::FluidContext &ctx) const {
   return restore_flags_ || !prepared_ || core_.changes_reach_halo(ctx);
 }
 
+void FixLbmCouple::hook_invalidate_changed_wall_rows(lbm::FluidContext &ctx) const {
+  core_.invalidate_changed_wall_rows(ctx);  // the rows were marked by update_geometry
+}
+
 void FixLbmCouple::hook_update_geometry(lbm::FluidContext &ctx) {
   if (!prepared_) gather_particles(ctx);
   prepared_ = false;

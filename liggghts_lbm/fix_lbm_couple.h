@@ -77,6 +77,7 @@ class FixLbmCouple : public Fix {
     explicit Hook(FixLbmCouple *f) : fix(f) {}
     bool prepare_geometry(lbm::FluidContext &ctx) override { return fix->hook_prepare_geometry(ctx); }
     bool changes_reach_halo(const lbm::FluidContext &ctx) const override { return fix->hook_changes_reach_halo(ctx); }
+    void invalidate_changed_wall_rows(lbm::FluidContext &ctx) const override { fix->hook_invalidate_changed_wall_rows(ctx); }
     void update_geometry(lbm::FluidContext &ctx) override { fix->hook_update_geometry(ctx); }
     void before_collide(lbm::FluidContext &ctx) override { fix->hook_before_collide(ctx); }
     void after_step(lbm::FluidContext &ctx) override { fix->hook_after_step(ctx); }
@@ -86,6 +87,7 @@ class FixLbmCouple : public Fix {
 
   bool hook_prepare_geometry(lbm::FluidContext &ctx);
   bool hook_changes_reach_halo(const lbm::FluidContext &ctx) const;
+  void hook_invalidate_changed_wall_rows(lbm::FluidContext &ctx) const;
   void hook_update_geometry(lbm::FluidContext &ctx);
   void hook_before_collide(lbm::FluidContext &ctx);
   void hook_after_step(lbm::FluidContext &ctx);

@@ -206,7 +206,7 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
           const bool all_fluid = all_of_type(t + x0, m, kFluid);
           const double *rho1 = r1;
           const double *uwr[3] = {uw[0], uw[1], uw[2]};
-          if (capture) {
+          if (capture && capture->row_valid(d == 1 ? z : y)) {
             // the kernel's capture of the last sweep (lbm_lattice.h, WallCapture):
             // the values below, without re-reading the two layers
             const std::size_t k0 = static_cast<std::size_t>(d == 1 ? z : y) * static_cast<std::size_t>(lat.nx()) +

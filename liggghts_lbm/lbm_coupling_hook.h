@@ -49,6 +49,10 @@ class CouplingHook {
   // changes stay inside the block, away from its copied faces, and the
   // 5-population halo once is enough, as without changes.
   virtual bool changes_reach_halo(const FluidContext & /*context*/) const { return true; }
+  // After update_geometry, on a rank where prepare_geometry returned true:
+  // mark the wall-capture rows whose nodes this step's changes may have
+  // touched (Lattice::invalidate_wall_capture_rows). Default: all of them.
+  virtual void invalidate_changed_wall_rows(FluidContext &context) const { context.lattice.invalidate_wall_captures(); }
   // Phase 1, called every LBM step right after the (first) halo exchange,
   // before the box-face walls: update the solid flags and change OWNED nodes
   // only (remove covered nodes, refill uncovered ones), reading ghost cells as

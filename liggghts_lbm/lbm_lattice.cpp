@@ -125,6 +125,7 @@ void Lattice::add_wall_capture(const WallCapture &c) {
   w.rho.assign(n, 1.0);
   w.uw_x.assign(c.navier ? n : 0, 0.0);
   w.uw_t.assign(c.navier ? n : 0, 0.0);
+  w.row_stale.assign(static_cast<std::size_t>(d == 1 ? nz_ : ny_), 0);
   for (WallCapture &old : wall_captures_)
     if (old.face == c.face) {
       old = std::move(w);

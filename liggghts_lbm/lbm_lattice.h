@@ -47,6 +47,7 @@
 // last node and the ghost layer (half-way bounce-back).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
@@ -85,6 +86,10 @@ struct WallCapture {
   std::vector<double> rho;     // density of layer 1
   std::vector<double> uw_x;    // Navier: wall velocity along x
   std::vector<double> uw_t;    // Navier: wall velocity along the other tangential axis
+  // per row b: 1 when a node of its layers changed since the sweep (the walls
+  // then compute that row themselves); the sweep clears them
+  std::vector<unsigned char> row_stale;
+  bool row_valid(int b) const { return row_stale.empty() || row_stale[static_cast<std::size_t>(b)] == 0; }
 };
 
 class Lattice {
@@ -245,8 +250,20 @@ class Lattice {
       if (c.face == face) return &c;
     return nullptr;
   }
-  void set_wall_captures_valid() { wall_capture_valid_ = !wall_captures_.empty(); }
+  void set_wall_captures_valid() {
+    wall_capture_valid_ = !wall_captures_.empty();
+    for (WallCapture &c : wall_captures_) std::fill(c.row_stale.begin(), c.row_stale.end(), 0);
+  }
   void invalidate_wall_captures() { wall_capture_valid_ = false; }
+  // Rows [b_lo, b_hi] of face `face`'s capture (b: z for a y face, y for a z
+  // face; clamped to the block) changed: the walls recompute those rows only.
+  void invalidate_wall_capture_rows(int face, int b_lo, int b_hi) {
+    for (WallCapture &c : wall_captures_) {
+      if (c.face != face) continue;
+      const int nb = static_cast<int>(c.row_stale.size());
+      for (int b = std::max(b_lo, 0); b <= std::min(b_hi, nb - 1); ++b) c.row_stale[static_cast<std::size_t>(b)] = 1;
+    }
+  }
 
  private:
   std::size_t ghost_slab_offset(const int x[3]) const;

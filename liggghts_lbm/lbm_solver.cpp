@@ -135,8 +135,10 @@ void FluidSolver::step() {
     // (changes_reach_halo) keeps the 5-population halo too.
     FluidContext ctx = context();
     int mine[2] = {0, 0};  // geometry changes, changes within reach of a copied face
+    std::vector<CouplingHook *> changing;
     for (CouplingHook *h : hooks_) {
       if (!h->prepare_geometry(ctx)) continue;
+      changing.push_back(h);
       mine[0] = 1;
       mine[1] |= h->changes_reach_halo(ctx) ? 1 : 0;
     }
@@ -152,8 +154,10 @@ void FluidSolver::step() {
       halo_inward_->exchange(lattice_);
     const double t1 = MPI_Wtime();
     for (CouplingHook *h : hooks_) h->update_geometry(ctx);
-    // node types may have changed: the walls read the lattice itself
-    if (changes_any) lattice_.invalidate_wall_captures();
+    // node types and post values may have changed on this rank: the walls
+    // recompute the rows the changes reach (the captures are of owned
+    // layers only, so other ranks' changes leave them)
+    for (CouplingHook *h : changing) h->invalidate_changed_wall_rows(ctx);
     const double t2 = MPI_Wtime();
     if (full) halo_->exchange(lattice_);
     const double t3 = MPI_Wtime();

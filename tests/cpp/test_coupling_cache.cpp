@@ -359,3 +359,100 @@ TEST(CouplingCache, SphereMovedFindsItsViewSphereWhateverTheIds) {
   stranger.id = 43;  // one past the first body's ids, in the second body
   EXPECT_TRUE(s.cpl.sphere_moved(stranger, periodic, length));
 }
+
+namespace {
+
+// Reports a change every step without asking for the full halo; after the
+// geometry update it records how many rows of each y face's wall capture are
+// stale (inspect) or, with inspect false, marks them all stale, as every
+// change did before the captures kept their rows.
+struct WallRowProbe : lbm::CouplingHook {
+  bool inspect = true;
+  std::vector<int> stale_lo, stale_hi;  // per step: stale rows of face 2 (y lo) and 3 (y hi)
+  int rows = 0;
+  bool prepare_geometry(lbm::FluidContext &) override { return true; }
+  bool changes_reach_halo(const lbm::FluidContext &) const override { return false; }
+  void invalidate_changed_wall_rows(lbm::FluidContext &ctx) const override {
+    auto *self = const_cast<WallRowProbe *>(this);
+    if (!inspect) {
+      ctx.lattice.invalidate_wall_captures();
+      return;
+    }
+    int n[2] = {0, 0};
+    for (const lbm::WallCapture &c : ctx.lattice.wall_captures()) {
+      if (c.face != 2 && c.face != 3) continue;
+      self->rows = static_cast<int>(c.row_stale.size());
+      for (unsigned char v : c.row_stale) n[c.face - 2] += v;
+    }
+    self->stale_lo.push_back(n[0]);
+    self->stale_hi.push_back(n[1]);
+  }
+  void before_collide(lbm::FluidContext &) override {}
+};
+
+struct WallScene {
+  std::vector<double> force, torque;
+  std::vector<int> stale_lo, stale_hi;
+  int rows = 0;
+};
+
+// Navier-slip side walls (y), periodic x and z, a driven flow: grain 0 jumps
+// along x 4 nodes from the y-lo wall, grain 1 sits at rest in mid-channel.
+WallScene run_wall_scene(bool rows_kept, int steps, int period) {
+  lbm::BoxBoundaries faces;
+  for (int f : {2, 3}) {
+    faces.face[f].type = lbm::FaceType::kNavierSlip;
+    faces.face[f].slip_length = 0.8;
+  }
+  cpltest::Sim s(40, 24, 24, 0.6, lbm::CollisionModel::kTRT, faces);
+  s.set_force(2e-6, 0, 0);
+  s.cpl.options().cache_tolerance = 0.1;
+  s.cpl.options().mass_conserving = true;
+  const double zero[3] = {0, 0, 0};
+  s.init_uniform(1.0, zero);
+  WallRowProbe probe;
+  probe.inspect = rows_kept;
+  s.solver.add_hook(&probe);
+  WallScene r;
+  for (int t = 0; t < steps; ++t) {
+    std::vector<Sphere> sp;
+    std::vector<Body> bodies;
+    const double v0[3] = {0.37 / period, 0.0, 0.0};
+    grain(8.0 + 0.37 * (t / period), 4.0, 12.0, v0, 0, sp, bodies);
+    grain(26.0, 12.0, 12.0, zero, 1, sp, bodies);
+    s.cpl.set_particles(sp, bodies);
+    s.step();
+    r.force.insert(r.force.end(), s.cpl.force().begin(), s.cpl.force().end());
+    r.torque.insert(r.torque.end(), s.cpl.torque().begin(), s.cpl.torque().end());
+  }
+  s.solver.remove_hook(&probe);
+  r.stale_lo = probe.stale_lo;
+  r.stale_hi = probe.stale_hi;
+  r.rows = probe.rows;
+  return r;
+}
+
+}  // namespace
+
+TEST(CouplingCache, WallCapturesKeepTheRowsNoMovedBodyReaches) {
+  // A step that moves a grain next to a Navier wall marks only the capture
+  // rows its old and new boxes reach (here z 8 to 16); the walls recompute
+  // those and read the kernel's capture elsewhere: bitwise the result of
+  // recomputing every row whenever a node changed.
+  const int steps = 120, period = 10;
+  const WallScene all = run_wall_scene(false, steps, period);
+  const WallScene kept = run_wall_scene(true, steps, period);
+  for (std::size_t k = 0; k < all.force.size(); ++k) {
+    ASSERT_EQ(all.force[k], kept.force[k]) << "force entry " << k << " (step " << k / 6 << ")";
+    ASSERT_EQ(all.torque[k], kept.torque[k]) << "torque entry " << k;
+  }
+  ASSERT_EQ(kept.rows, 24);
+  ASSERT_EQ(static_cast<int>(kept.stale_lo.size()), steps);
+  for (int t = 0; t < steps; t += period) {
+    // grain 0's box spans z 10.2 to 14.0 (radii included), its y 2.1 to 5.9,
+    // within 2 nodes of the y-lo layers 0 and 1: rows z 8 to 16 with the margin
+    EXPECT_EQ(kept.stale_lo[t], 9) << "step " << t;
+    EXPECT_EQ(kept.stale_hi[t], 0) << "step " << t;  // 16 nodes from the y-hi wall
+    EXPECT_EQ(kept.stale_lo[t + 1], 0) << "step " << t + 1;  // no jump, no change
+  }
+}
