@@ -36,7 +36,8 @@ class CouplingHook {
   virtual ~CouplingHook() = default;
   // Called every LBM step before the step's first halo exchange. True:
   // update_geometry may change owned nodes this step, and FluidSolver
-  // exchanges the full halo before and after it. False: the solid geometry
+  // exchanges the full halo before and after it unless changes_reach_halo
+  // says false on every rank. False: the solid geometry
   // is unchanged this step, update_geometry will neither change a node nor
   // read a population, and FluidSolver exchanges only what the sweep reads
   // (the 5-population halo, once). FluidSolver takes the maximum over ranks.

@@ -8,8 +8,10 @@
 //   reduced over ranks) -> halo exchange -> hooks' update_geometry (owned
 //   nodes only) -> second halo exchange -> box-face walls -> hooks'
 //   before_collide -> stream_collide -> hooks' after_step -> (every
-//   check_every steps) global checks. When no hook changes the geometry the
-//   step exchanges the 5-population halo once (no second exchange).
+//   check_every steps) global checks. When no hook changes the geometry, or
+//   the changes stay away from every copied face on every rank
+//   (CouplingHook::changes_reach_halo), the step exchanges the 5-population
+//   halo once (no second exchange).
 // All collective calls are marked; every rank must make them together.
 #pragma once
 
@@ -113,7 +115,8 @@ class FluidSolver {
 
   long steps_done() const { return steps_; }
   // Coupled steps that exchanged the full halo twice (a hook changed the
-  // geometry); the others exchanged the 5-population halo once.
+  // geometry within reach of a copied face); the others exchanged the
+  // 5-population halo once.
   long full_halo_steps() const { return full_halo_steps_; }
   const StepTiming &timing() const { return timing_; }
   void reset_timing() { timing_ = StepTiming(); }
