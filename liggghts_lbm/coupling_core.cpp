@@ -190,8 +190,7 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
   if (static_cast<int>(cache_.size()) < nb) cache_.resize(nb);
   const int nc = static_cast<int>(cache_.size());  // bodies that left keep their entry until released
   double length[3];
-  for (int d = 0; d < 3; ++d)
-    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+  ctx.global_length(length);
 
   // the current spheres of each body (visible ones, in the order of spheres_)
   std::vector<int> first(nc + 1, 0);
@@ -302,9 +301,8 @@ void ParticleCoupling::select_bodies(const FluidContext &ctx) {
 void ParticleCoupling::build_instances(const FluidContext &ctx) {
   const Lattice &lat = ctx.lattice;
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
-  long long nglob[3];
-  for (int d = 0; d < 3; ++d)
-    nglob[d] = std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx());
+  double length[3];
+  ctx.global_length(length);
 
   inst_.clear();
   std::vector<Instance> tmp;
@@ -320,7 +318,7 @@ void ParticleCoupling::build_instances(const FluidContext &ctx) {
       const double lo = off[d] - 1.0, hi = off[d] + n_[d];
       const int kmax = ctx.periodic[d] ? 1 : 0;
       for (int k = -kmax; k <= kmax; ++k) {
-        const double sh = static_cast<double>(k) * static_cast<double>(nglob[d]);
+        const double sh = static_cast<double>(k) * length[d];
         const double c = s.centre[d] + sh;
         if (c + s.radius >= lo && c - s.radius <= hi) shifts[d][ns[d]++] = sh;
       }
@@ -477,9 +475,8 @@ void ParticleCoupling::add_force_torque(int b, const double f[3], const double r
 void ParticleCoupling::refill(FluidContext &ctx) {
   Lattice &lat = ctx.lattice;
   const double *force = ctx.body_force;
-  long long nglob[3];
-  for (int d = 0; d < 3; ++d)
-    nglob[d] = std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx());
+  double length[3];
+  ctx.global_length(length);
 
   // Covered nodes: fluid -> solid (owned, listed by flag()). Their
   // populations are cold and scattered: prefetch a few nodes ahead.
@@ -537,8 +534,8 @@ void ParticleCoupling::refill(FluidContext &ctx) {
     if (b >= 0 && b < static_cast<int>(bodies_.size())) {
       const Body &bd = bodies_[b];
       for (int d = 0; d < 3; ++d) {
-        if (ctx.periodic[d] && nglob[d] > 0) {
-          const double L = static_cast<double>(nglob[d]);
+        if (ctx.periodic[d] && length[d] > 0.0) {
+          const double L = length[d];
           g[d] -= L * std::round((g[d] - bd.xcm[d]) / L);
         }
         nrm[d] = g[d] - bd.xcm[d];
@@ -1036,6 +1033,28 @@ bool ParticleCoupling::prepare_geometry(FluidContext &ctx) {
   return !dirty_.empty();
 }
 
+namespace {
+// The layers first..last (0 = the ghost layer, 1 = the boundary layer, 2 =
+// the one inside it, ...) of face f (2d + s) of this rank's block, padded by
+// the ghost layer in the other dimensions, as a box [lo[3], hi[3]] in the
+// global node index space.
+void face_slab(const Lattice &lat, int f, int first, int last, double box[6]) {
+  const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
+  for (int e = 0; e < 3; ++e) {
+    box[e] = lat.offset(e) - 1.0;
+    box[3 + e] = lat.offset(e) + n[e] + 0.0;
+  }
+  const int d = f / 2;
+  if (f % 2 == 0) {
+    box[d] = lat.offset(d) - 1.0 + first;
+    box[3 + d] = lat.offset(d) - 1.0 + last;
+  } else {
+    box[d] = lat.offset(d) + n[d] + 0.0 - last;
+    box[3 + d] = lat.offset(d) + n[d] + 0.0 - first;
+  }
+}
+}  // namespace
+
 // Every node a moved body covers, uncovers or refills (and every node its
 // rebuilt neighbours claim from it) lies in its old or new box; a refill
 // reads the nodes next to the refilled one. Such a node in the boundary layer
@@ -1043,23 +1062,12 @@ bool ParticleCoupling::prepare_geometry(FluidContext &ctx) {
 // the ghost layer. Two nodes of margin cover both.
 bool ParticleCoupling::changes_reach_halo(const FluidContext &ctx) const {
   const Lattice &lat = ctx.lattice;
-  const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
-  const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
   double length[3];
-  for (int d = 0; d < 3; ++d)
-    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+  ctx.global_length(length);
   for (int f = 0; f < 6; ++f) {
     if (!ctx.ghost_copy[f]) continue;
-    const int d = f / 2;
-    double layer[6];  // the face's ghost and boundary layers, global node index space
-    for (int e = 0; e < 3; ++e) {
-      layer[e] = off[e] - 1.0;
-      layer[3 + e] = off[e] + n[e] + 0.0;
-    }
-    if (f % 2 == 0)
-      layer[3 + d] = off[d] + 0.0;
-    else
-      layer[d] = off[d] + n[d] - 1.0;
+    double layer[6];  // the face's ghost and boundary layers
+    face_slab(lat, f, 0, 1, layer);
     for (std::size_t k = 0; k < moved_boxes_.size(); k += 6)
       if (boxes_meet(&moved_boxes_[k], layer, 2.0 + 1e-9, ctx.periodic, length)) return true;
   }
@@ -1071,18 +1079,12 @@ void ParticleCoupling::mark_changed_wall_rows(FluidContext &ctx) const {
   const int n[3] = {lat.nx(), lat.ny(), lat.nz()};
   const int off[3] = {lat.offset(0), lat.offset(1), lat.offset(2)};
   double length[3];
-  for (int d = 0; d < 3; ++d)
-    length[d] = static_cast<double>(std::llround((ctx.box_hi[d] - ctx.box_lo[d]) / ctx.units.dx()));
+  ctx.global_length(length);
   constexpr double kMargin = 2.0;
   for (const WallCapture &c : lat.wall_captures()) {
     const int d = c.face / 2, e = d == 1 ? 2 : 1;  // normal, row index b's dimension
-    double layers[6];  // the capture's two layers (global node index space)
-    for (int k = 0; k < 3; ++k) {
-      layers[k] = off[k] - 1.0;
-      layers[3 + k] = off[k] + n[k] + 0.0;
-    }
-    layers[d] = c.face % 2 ? off[d] + n[d] - 2.0 : off[d] + 0.0;
-    layers[3 + d] = layers[d] + 1.0;
+    double layers[6];  // the capture's two layers: the boundary layer and the one inside it
+    face_slab(lat, c.face, 1, 2, layers);
     for (std::size_t k = 0; k < moved_boxes_.size(); k += 6) {
       const double *box = &moved_boxes_[k];
       if (!boxes_meet(box, layers, kMargin + 1e-9, ctx.periodic, length)) continue;

@@ -4,6 +4,8 @@
 // step, in the step order documented in lbm_lattice.h.
 #pragma once
 
+#include <cmath>
+
 #include "lbm_lattice.h"
 #include "lbm_units.h"
 
@@ -29,6 +31,11 @@ struct FluidContext {
   // Faces 2d + s (s = 0 lower, 1 upper) of this block whose ghost layer holds
   // copies of owned nodes (a neighbour rank's or a periodic image), not walls.
   bool ghost_copy[6] = {true, true, true, true, true, true};
+  // Box lengths in nodes, the periods of the global node index space (the
+  // fluid fix checked at set-up that each is a whole number of dx).
+  void global_length(double length[3]) const {
+    for (int d = 0; d < 3; ++d) length[d] = static_cast<double>(std::llround((box_hi[d] - box_lo[d]) / units.dx()));
+  }
 };
 
 class CouplingHook {
