@@ -11,19 +11,17 @@
 //
 // Structure: the owned block is swept row by row (x fastest); each row is split
 // into runs of consecutive kFluid nodes, each run into chunks of at most kChunk
-// nodes. Without LES, body force and bulk viscosity: one fused unit-stride
-// loop per chunk (pass_collide): 19 loads into registers, moments, collision of
-// the rest population and the 9 opposite pairs, 19 stores. Otherwise two
-// passes that the compiler vectorises:
+// nodes, and each chunk goes through two passes that the compiler vectorises:
 //   pass 1 (pass_moments): load the 19 populations of every node of the chunk,
 //     compute the node state (node_moments: drho, rho, u (Guo), |u|^2, u.F,
 //     with LES the local rates, with bulk viscosity the trace correction) into
 //     small row buffers (L1);
-//   pass 2 (pass_rest, pass_pair): for the rest direction and for each of the
-//     9 opposite pairs re-load the two populations (L1 hits) and collide them
-//     (collide_rest, collide_pair), storing into the post slots.
-// Both paths use the same node_moments / collide_pair / collide_rest, so the
-// LES kernel with Cs = 0 reproduces the fused path bit for bit (tested).
+//   pass 2 (pass_collide without body force, else pass_rest and pass_pair):
+//     re-load the populations (L1 hits) and collide the rest direction and
+//     the 9 opposite pairs (collide_rest, collide_pair), storing into the
+//     post slots.
+// Every variant uses the same node_moments / collide_pair / collide_rest, so
+// the LES kernel with Cs = 0 reproduces the plain one bit for bit (tested).
 // Pass 2 touches no new memory, so while it computes the two-pass kernel
 // prefetches the next row's lines of the chunk (prefetch_next_row), spread
 // over pass 2; without it pass 1 waited on memory and pass 2 on the ALUs, one
@@ -55,18 +53,6 @@ namespace {
 
 constexpr int kChunk = 128;  // 19 rows of 128 doubles = 19.5 KiB: stays in L1
 
-// The plain kernel (no LES, force or bulk viscosity) as one fused loop with
-// the node state in registers, or as the two passes of the other variants.
-// Fused: 1.08x the two passes with AVX2 (docs/notes/2026-12-14-two-grid-fluid-
-// performance.md); 0.87x / 0.90x (double / single) with AVX-512 on an AMD
-// EPYC of family 26 (periodic 128^3, 1 core, 2026-12-23: 85 -> 97 and 153 ->
-// 170 MLUPS with the two passes, docs/notes/2026-12-23-walls-kernel-avx512.md).
-// Same values either way.
-#if defined(__AVX512F__)
-constexpr bool kFusedPlainKernel = false;
-#else
-constexpr bool kFusedPlainKernel = true;
-#endif
 
 // Body force variants: none, along x only (the flume's downslope drive: the
 // Guo terms of the 9 directions normal to x reduce to -3 w u.F), general.
@@ -426,17 +412,12 @@ __attribute__((always_inline)) inline void state_pair(const R (&g)[kQ], const No
   d[I + 1][x] = T(c);
 }
 
-// One loop over the nodes [x0, n) of a chunk: loads, the node state and the
-// collision of the rest population and the 9 pairs, stores.
-//   FROM_BUFFERS = false (the fused kernel: no LES, no bulk viscosity): the
-//     state from node_moments in registers, 19 loads and 19 stores per node;
-//     DIAG keeps drho and u for the diagnostics;
-//   FROM_BUFFERS = true (pass 2 of the two-pass kernel): the state and the
-//     LES rates from the row buffers of pass 1.
-// Same functions as pass_rest / pass_pair (bitwise identical results).
-template <class T, class R, bool LES, int FORCE, bool BULK, bool FROM_BUFFERS, bool DIAG>
+// Pass 2 of the two-pass kernel in one loop over the nodes [x0, n) of a row
+// run: loads, the node state and the LES rates from the row buffers of pass
+// 1, the collision of the rest population and the 9 pairs, stores. Same
+// functions as pass_rest / pass_pair (bitwise identical results).
+template <class T, class R, bool LES, int FORCE, bool BULK>
 inline void pass_collide(const T *const *s, T *const *dp, int x0, int n, RowBuffers<R> &b, const KernelConsts<R> &k) {
-  static_assert(FROM_BUFFERS || (!LES && !BULK), "LES and bulk viscosity need the moments pass");
   const T *__restrict s0 = s[0], *__restrict s1 = s[1], *__restrict s2 = s[2], *__restrict s3 = s[3];
   const T *__restrict s4 = s[4], *__restrict s5 = s[5], *__restrict s6 = s[6], *__restrict s7 = s[7];
   const T *__restrict s8 = s[8], *__restrict s9 = s[9], *__restrict s10 = s[10], *__restrict s11 = s[11];
@@ -468,28 +449,18 @@ inline void pass_collide(const T *const *s, T *const *dp, int x0, int n, RowBuff
                      R(s7[x]),  R(s8[x]),  R(s9[x]),  R(s10[x]), R(s11[x]), R(s12[x]), R(s13[x]),
                      R(s14[x]), R(s15[x]), R(s16[x]), R(s17[x]), R(s18[x])};
     NodeState<R> st;
-    if constexpr (FROM_BUFFERS) {
-      if constexpr (BULK) {
-        st.qx = bqx[x];
-        st.qy = bqy[x];
-        st.qz = bqz[x];
-      }
-      st.drho = bdr[x];
-      st.rho = R(1) + bdr[x];  // as node_moments: rho = 1 + drho
-      st.ux = bux[x];
-      st.uy = buy[x];
-      st.uz = buz[x];
-      st.usq = busq[x];
-      st.uf = FORCE ? buf[x] : R(0);
-    } else {
-      st = node_moments<R, false, FORCE, false>(g, k);
-      if constexpr (DIAG) {
-        bdr[x] = st.drho;
-        bux[x] = st.ux;
-        buy[x] = st.uy;
-        buz[x] = st.uz;
-      }
+    if constexpr (BULK) {
+      st.qx = bqx[x];
+      st.qy = bqy[x];
+      st.qz = bqz[x];
     }
+    st.drho = bdr[x];
+    st.rho = R(1) + bdr[x];  // as node_moments: rho = 1 + drho
+    st.ux = bux[x];
+    st.uy = buy[x];
+    st.uz = buz[x];
+    st.usq = busq[x];
+    st.uf = FORCE ? buf[x] : R(0);
     const R op = LES ? bomp[x] : k.om_p, om = LES ? bomm[x] : k.om_m;
     const R bulk = BULK ? bbulk[x] : R(0);
     d0[x] = T(collide_rest<R, FORCE, BULK>(g[0], st.drho, st.rho, st.usq, st.uf, op, bulk));
@@ -681,48 +652,43 @@ void run_kernel(Lattice &lat, T *A, const KernelConsts<R> &k, const double *forc
           T *__restrict r0 = d[0];
           for (int j = 0; j < n; ++j) r0[j] = static_cast<T>(static_cast<double>(r0[j]) - rest_removal);
         }
-        // Fused only without body force: with the Guo terms the fused loop
-        // ran slower than the two passes (register pressure; interleaved
-        // A/B on the flume, docs/performance.md); and only without AVX-512
-        // (kFusedPlainKernel).
-        constexpr bool kFused = kFusedPlainKernel && !LES && FORCE == kNoForce && !BULK;
-        if constexpr (kFused) {
-          if (diag)
-            pass_collide<T, R, false, FORCE, false, false, true>(s, d, 0, n, b, k);
-          else
-            pass_collide<T, R, false, FORCE, false, false, false>(s, d, 0, n, b, k);
-        } else {
-          pass_moments<T, R, LES, FORCE, BULK, BGK>(s, n, b, k);
-          const T *next[kQ];
-          for (int i = 0; i < kQ; ++i) next[i] = s[i] + ahead;
-          const int lines = ahead ? row_lines<T>(n) : 0;
-          // pass 2 in one loop without body force (periodic 128^3, one core:
-          // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop
-          // per pair with it (the fused loop's register pressure: single
-          // TRT + force -28 %, LES + bulk + force equal)
-          if constexpr (FORCE == kNoForce) {
-            constexpr int span = kPrefetchSpanBytes / static_cast<int>(sizeof(T));
-            for (int x0 = 0; x0 < n; x0 += span) {
-              const int x1 = n - x0 > span ? x0 + span : n;
-              if (lines) prefetch_next_row(next, x0 / span * (span * static_cast<int>(sizeof(T)) / kLine),
-                                           x1 == n ? lines : x1 / span * (span * static_cast<int>(sizeof(T)) / kLine));
-              pass_collide<T, R, LES, FORCE, BULK, true, false>(s, d, x0, x1, b, k);
-            }
-          } else {
-            // the next row's lines, a ninth after each pair loop (flume deck:
-            // 240 x 21 x 300, Navier walls, force; AVX-512, 1 core, kernel
-            // MLUPS without -> with, 2 alternated rounds, 2026-12-24: TRT +
-            // LES + bulk 59 -> 76 (double), 110 -> 140 (single); TRT 78 -> 99,
-            // 135 -> 170. Half before the rest population and half after the
-            // pairs gained less in double.)
-            pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
-            pass_all_pairs<T, R, LES, FORCE, BULK>(
-                s, d, n, b, k,
-                [&](int p) {
-                  if (lines) prefetch_next_row(next, p * lines / 9, (p + 1) * lines / 9);
-                },
-                std::make_integer_sequence<int, 9>{});
+        // Two passes (file head). The plain kernel as one loop with the node
+        // state in registers, which AVX2 builds ran until 2026-12-24, gave
+        // 0.62x / 0.61x (double / single) the two passes with the next row
+        // prefetched, AVX2 code (x86-64-v3) on the AMD EPYC of family 26
+        // (periodic 128^3 TRT, 1 core, 3 interleaved rounds: 62.6 / 118.4
+        // against 101.6 / 193.5 MLUPS; 2 ranks 0.63x / 0.69x), and 0.87x /
+        // 0.90x with AVX-512 before the prefetch.
+        pass_moments<T, R, LES, FORCE, BULK, BGK>(s, n, b, k);
+        const T *next[kQ];
+        for (int i = 0; i < kQ; ++i) next[i] = s[i] + ahead;
+        const int lines = ahead ? row_lines<T>(n) : 0;
+        // pass 2 in one loop without body force (periodic 128^3, one core:
+        // single LES +25 %, LES + bulk +16 %, double within 5 %), one loop
+        // per pair with it (the one loop's register pressure: single
+        // TRT + force -28 %, LES + bulk + force equal)
+        if constexpr (FORCE == kNoForce) {
+          constexpr int span = kPrefetchSpanBytes / static_cast<int>(sizeof(T));
+          for (int x0 = 0; x0 < n; x0 += span) {
+            const int x1 = n - x0 > span ? x0 + span : n;
+            if (lines) prefetch_next_row(next, x0 / span * (span * static_cast<int>(sizeof(T)) / kLine),
+                                         x1 == n ? lines : x1 / span * (span * static_cast<int>(sizeof(T)) / kLine));
+            pass_collide<T, R, LES, FORCE, BULK>(s, d, x0, x1, b, k);
           }
+        } else {
+          // the next row's lines, a ninth after each pair loop (flume deck:
+          // 240 x 21 x 300, Navier walls, force; AVX-512, 1 core, kernel
+          // MLUPS without -> with, 2 alternated rounds, 2026-12-24: TRT +
+          // LES + bulk 59 -> 76 (double), 110 -> 140 (single); TRT 78 -> 99,
+          // 135 -> 170. Half before the rest population and half after the
+          // pairs gained less in double.)
+          pass_rest<T, R, LES, FORCE, BULK>(s, d, n, b, k);
+          pass_all_pairs<T, R, LES, FORCE, BULK>(
+              s, d, n, b, k,
+              [&](int p) {
+                if (lines) prefetch_next_row(next, p * lines / 9, (p + 1) * lines / 9);
+              },
+              std::make_integer_sequence<int, 9>{});
         }
         if (diag) {
           double *__restrict lm = lanes.dmass;
