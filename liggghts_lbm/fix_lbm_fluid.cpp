@@ -228,6 +228,9 @@ void FixLbmFluid::setup(int /*vflag*/) {
 
 void FixLbmFluid::post_force(int /*vflag*/) {
   if (update->ntimestep % derived_.every != 0) return;
+  // the profile written after this step carries the wall faces' force, taken during it
+  if (config_.profile_every > 0 && (solver_->steps_done() + 1) % config_.profile_every == 0)
+    solver_->request_face_forces(config_.profile_axis);
   try {
     solver_->step();
   } catch (const lbm::SolverError &e) {
@@ -244,19 +247,24 @@ void FixLbmFluid::write_profile() {
   std::vector<long long> count;
   const int axis = config_.profile_axis;
   solver_->plane_profile(axis, rows, count);
+  const std::vector<double> faces = solver_->face_forces();  // lattice units, 3 per layer (empty: not taken)
   if (comm->me != 0) return;
   if (!profile_fp_) {
     profile_fp_ = std::fopen(config_.profile_file.c_str(), "w");
     if (!profile_fp_) error->one(FLERR, ("Fix lbm/fluid: cannot open profile file " + config_.profile_file).c_str());
     std::fprintf(profile_fp_, "# fix %s lbm/fluid plane-averaged profile along %c: index position[m] ux uy uz [m/s] "
-                 "rho[kg/m^3] fluid_nodes\n", id, 'x' + axis);
+                 "rho[kg/m^3] fluid_nodes wall_fx wall_fy wall_fz [N] (the fluid's force on the box's wall faces "
+                 "in the layer)\n", id, 'x' + axis);
   }
   std::fprintf(profile_fp_, "# lbm_step %ld timestep " BIGINT_FORMAT "\n", solver_->steps_done(),
                update->ntimestep);
   for (std::size_t k = 0; k < count.size(); ++k) {
     const double pos = domain->boxlo[axis] + (static_cast<double>(k) + 0.5) * config_.dx;
-    std::fprintf(profile_fp_, "%zu %.17g %.17g %.17g %.17g %.17g %lld\n", k, pos, rows[4 * k], rows[4 * k + 1],
-                 rows[4 * k + 2], rows[4 * k + 3], count[k]);
+    double wf[3] = {NAN, NAN, NAN};  // not taken during the last step
+    if (faces.size() == 3 * count.size())
+      for (int e = 0; e < 3; ++e) wf[e] = solver_->params().units.force_to_si(faces[3 * k + e]);
+    std::fprintf(profile_fp_, "%zu %.17g %.17g %.17g %.17g %.17g %lld %.17g %.17g %.17g\n", k, pos, rows[4 * k],
+                 rows[4 * k + 1], rows[4 * k + 2], rows[4 * k + 3], count[k], wf[0], wf[1], wf[2]);
   }
   std::fflush(profile_fp_);
 }

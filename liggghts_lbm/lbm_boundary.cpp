@@ -423,6 +423,50 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
   }
 }
 
+void add_face_forces(const Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6], int axis,
+                     double *rows) {
+  const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};
+  bool wall[6];
+  for (int f = 0; f < 6; ++f) wall[f] = is_global_face[f] && faces.face[f].type != FaceType::kPeriodic;
+  const int off = lattice.offset(axis);
+  for (int f = 0; f < 6; ++f) {
+    if (!wall[f]) continue;
+    const int d = f / 2, hi = f % 2;
+    const int inward = hi ? -1 : 1;
+    int dirs[kQ], ndirs = 0;
+    for (int i = 1; i < kQ; ++i)
+      if (cvec(i, d) == inward) dirs[ndirs++] = i;
+    const int t1 = std::min((d + 1) % 3, (d + 2) % 3), t2 = std::max((d + 1) % 3, (d + 2) % 3);
+    int x[3];
+    x[d] = hi ? n[d] - 1 : 0;
+    for (int b = 0; b < n[t2]; ++b) {
+      x[t2] = b;
+      for (int a = 0; a < n[t1]; ++a) {
+        x[t1] = a;
+        const std::size_t c = lattice.cell(x[0], x[1], x[2]);
+        if (lattice.node_type(c) != kFluid) continue;
+        double F[3] = {0.0, 0.0, 0.0};
+        for (int k = 0; k < ndirs; ++k) {
+          const int i = dirs[k];
+          int face_mask = 0;
+          for (int e = 0; e < 3; ++e) {
+            const int xu = x[e] - cvec(i, e);
+            if (xu < 0 && wall[2 * e]) face_mask |= 1 << (2 * e);
+            if (xu >= n[e] && wall[2 * e + 1]) face_mask |= 1 << (2 * e + 1);
+          }
+          if ((face_mask & -face_mask) != (1 << f)) continue;  // owned by a lower face
+          const double sum = lattice.post(kOpposite[i], c) + lattice.pull(i, c);
+          F[0] -= kCx[i] * sum;
+          F[1] -= kCy[i] * sum;
+          F[2] -= kCz[i] * sum;
+        }
+        double *r = rows + 3 * static_cast<std::size_t>(off + x[axis]);
+        for (int e = 0; e < 3; ++e) r[e] += F[e];
+      }
+    }
+  }
+}
+
 namespace {
 
 // Along dimension d: ranges of the layer at index `layer`, the other

@@ -40,6 +40,20 @@ struct BoxBoundaries {
 void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6],
                            const double body_force[3]);
 
+// Force the fluid exerts on the wall faces of this block (lattice units),
+// added per plane along `axis` into rows[3 * (offset + k) + e] (k the owned
+// plane, offset = lattice.offset(axis), e the component). Call after
+// apply_face_boundaries and before the sweep: each link from an owned fluid
+// node x across a wall face carries the population the node streamed out,
+// f_out = post(opp(i), x), and the one the face returned, f_in = pull(i, x),
+// c_i pointing into the fluid; the face takes the momentum -c_i (f_out + f_in)
+// (Ladd 1994's momentum exchange, for every wall rule alike). A link across
+// several faces (edges, corners) counts once, for the lowest-index face, as
+// in apply_face_boundaries. The normal component includes the reference
+// pressure rho0 cs^2 the rest state exerts.
+void add_face_forces(const Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6], int axis,
+                     double *rows);
+
 // Serial stand-in for the halo exchange along the periodic dimensions (dims
 // with periodic[d] true), by the lattice's phase as HaloExchange does
 // (lbm_halo.h): phase 1 copies all 19 slots of the image cells into the ghost

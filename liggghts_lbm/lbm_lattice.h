@@ -198,6 +198,8 @@ class Lattice {
     wall_capture_valid_ = false;
   }
   void set_pull(int i, std::size_t c, double f) { set_raw(pull_index(i, c), f - kWeight[i]); }
+  // what the sweep will read as direction i at c (between the walls and the sweep: what they wrote)
+  double pull(int i, std::size_t c) const { return raw(pull_index(i, c)) + kWeight[i]; }
   // post() of any cell, ghost cells in phase 0 from the ghost-post store
   // (filled by the full halo exchange; throws std::logic_error if it is not
   // current).

@@ -120,6 +120,7 @@ void FluidSolver::step() {
       halo_->exchange(lattice_);
     const double t1 = MPI_Wtime();
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
+    take_face_forces();
     const double t2 = MPI_Wtime();
     t.halo += t1 - t0;
     t.walls += t2 - t1;
@@ -164,6 +165,7 @@ void FluidSolver::step() {
     t.geometry += tp - t0;
     t0 = tp;
     apply_face_boundaries(lattice_, params_.faces, decomp_.is_global_face, collision_.force);
+    take_face_forces();
     const double t4 = MPI_Wtime();
     ctx.sweep_follows = true;
     for (CouplingHook *h : hooks_) h->before_collide(ctx);
@@ -369,6 +371,25 @@ void FluidSolver::check_state() {
     s << ", see docs/coupling.md, \"Contact instability\")";
     throw SolverError(s.str());
   }
+}
+
+void FluidSolver::take_face_forces() {
+  if (face_force_axis_ < 0) return;
+  const int axis = face_force_axis_;
+  face_force_axis_ = -1;
+  face_force_taken_axis_ = axis;
+  face_force_rows_.assign(static_cast<std::size_t>(3) * decomp_.global_nodes[axis], 0.0);
+  add_face_forces(lattice_, params_.faces, decomp_.is_global_face, axis, face_force_rows_.data());
+}
+
+std::vector<double> FluidSolver::face_forces() const {
+  int have = face_force_taken_axis_ >= 0 ? 1 : 0, all = 0;
+  MPI_Allreduce(&have, &all, 1, MPI_INT, MPI_MIN, decomp_.comm);
+  if (!all) return {};
+  std::vector<double> global(face_force_rows_.size());
+  MPI_Allreduce(face_force_rows_.data(), global.data(), static_cast<int>(global.size()), MPI_DOUBLE, MPI_SUM,
+                decomp_.comm);
+  return global;
 }
 
 void FluidSolver::plane_profile(int axis, std::vector<double> &rows, std::vector<long long> &count) const {

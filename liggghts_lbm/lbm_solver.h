@@ -141,6 +141,14 @@ class FluidSolver {
   // rank holds n_axis rows of {ux, uy, uz, rho} (SI; rho in kg/m^3) and the
   // number of fluid nodes per layer.
   void plane_profile(int axis, std::vector<double> &rows, std::vector<long long> &count) const;
+  // The force the fluid exerts on the wall faces (add_face_forces,
+  // lbm_boundary.h) per plane along `axis`, taken during the next step
+  // (between the walls and the sweep; it costs one pass over the face nodes
+  // then, nothing otherwise). face_forces() (collective) returns it, 3
+  // components per plane, lattice units, summed over ranks; empty if none
+  // was taken since the last request.
+  void request_face_forces(int axis) { face_force_axis_ = axis; }
+  std::vector<double> face_forces() const;
 
   // Restart support, global node order (x fastest, then y, then z; 19
   // post-collision populations per node, lbm_d3q19.h order), independent of
@@ -153,6 +161,7 @@ class FluidSolver {
   void scatter_populations(const double *global, bool shifted = false);
 
  private:
+  void take_face_forces();  // step(): after the walls, if requested
   void apply_force();
 
   BlockDecomposition decomp_;
@@ -164,6 +173,9 @@ class FluidSolver {
   std::vector<CouplingHook *> hooks_;
   long steps_ = 0;
   long full_halo_steps_ = 0;
+  int face_force_axis_ = -1;             // request_face_forces: the axis, for the next step; -1 none
+  int face_force_taken_axis_ = -1;       // of face_force_rows_ (this rank's part); -1 none
+  std::vector<double> face_force_rows_;
   StepTiming timing_;
   double last_mach_ = 0.0;
   long last_mach_step_ = -1;

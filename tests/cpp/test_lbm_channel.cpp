@@ -150,6 +150,65 @@ TEST(LbmCouette, MovingWallLinearProfile) {
   }
 }
 
+// The fluid's force on the wall faces (add_face_forces, FluidSolver::face_forces):
+// in steady Couette flow each wall takes the shear stress rho nu U / H
+// (exact for the linear profile), the lower one along +U, the upper one
+// along -U; nothing in the layers between.
+TEST(LbmFaceForces, CouetteWallShearStress) {
+  CollisionParams p;
+  p.tau = 0.9;
+  const int H = 16, nx = 3, ny = 2;
+  const double U = 0.05, nu = (p.tau - 0.5) / 3.0;
+  BoxBoundaries f;
+  f.face[4] = face(FaceType::kNoSlip);
+  f.face[5] = face(FaceType::kMoving);
+  f.face[5].wall_velocity[0] = U;
+  Sim s(nx, ny, H, f, p);
+  s.run_to_steady(2, 0, 1e-13, 200000);
+  EXPECT_TRUE(s.solver.face_forces().empty());  // none requested
+  s.solver.request_face_forces(2);
+  s.step();
+  const std::vector<double> F = s.solver.face_forces();
+  ASSERT_EQ(F.size(), 3u * H);
+  const double expect = nu * U / H * nx * ny;  // rho = 1, node area 1
+  std::printf("[ face forces ] Couette H=%d: lower %.12e upper %.12e, rho nu U / H x area %.12e\n", H, F[0],
+              F[3 * (H - 1)], expect);
+  EXPECT_NEAR(F[0], expect, 1e-9 * expect);
+  EXPECT_NEAR(F[3 * (H - 1)], -expect, 1e-9 * expect);
+  for (int k = 1; k < H - 1; ++k)
+    for (int e = 0; e < 3; ++e) EXPECT_EQ(F[3 * k + e], 0.0);
+  EXPECT_NEAR(F[1], 0.0, 1e-15);  // no force across the flow
+}
+
+// Steady body-force channel: the walls take the whole drive, G per fluid node,
+// whatever their rule (the budget the flume analysis rests on), split equally
+// between the two walls; profile along the walls' normal and along the flow.
+TEST(LbmFaceForces, ChannelWallsTakeTheDrive) {
+  const int H = 21;
+  const double tau = 0.8, nu = (tau - 0.5) / 3.0, G = 1e-5;
+  for (double b : {0.0, 0.5}) {
+    CollisionParams p;
+    p.tau = tau;
+    FaceBoundary w = b > 0 ? face(FaceType::kNavierSlip, b) : face(FaceType::kNoSlip);
+    Sim s = make_channel({H, 1, 0, nu, G}, p, w, w);
+    s.run_to_steady(1, 0, 1e-13, 400000);
+    s.solver.request_face_forces(1);
+    s.step();
+    const std::vector<double> F = s.solver.face_forces();
+    ASSERT_EQ(F.size(), 3u * H);
+    const double drive = G * H;  // 1 x H x 1 fluid nodes
+    std::printf("[ face forces ] channel H=%d b=%.1f: walls %.12e + %.12e, drive %.12e\n", H, b, F[0],
+                F[3 * (H - 1)], drive);
+    EXPECT_NEAR(F[0] + F[3 * (H - 1)], drive, 1e-8 * drive);
+    EXPECT_NEAR(F[0], F[3 * (H - 1)], 1e-8 * drive);
+    s.solver.request_face_forces(0);  // along the flow: one layer
+    s.step();
+    const std::vector<double> Fx = s.solver.face_forces();
+    ASSERT_EQ(Fx.size(), 3u);
+    EXPECT_NEAR(Fx[0], drive, 1e-8 * drive);
+  }
+}
+
 TEST(LbmNavierSlip, SlipPoiseuilleProfileTrt) {
   const int H = 21;  // the paper's flume: 21 cell-centred nodes across W = 10.5 mm at dx = 0.5 mm
   const double tau = 0.8, nu = (tau - 0.5) / 3.0;

@@ -204,3 +204,30 @@ def test_dietrich_natural_grain_velocity():
         settling.dietrich_natural_velocity(4e-3, 0.1)
     with pytest.raises(ValueError, match="roundness"):
         settling.dietrich_natural_velocity(4e-3, 0.7, 7.0)
+
+
+def test_bed_stress_budget_of_a_known_column():
+    """A column of 4 layers, bed surface between layers 1 and 2: the water above (2 x 10 fluid nodes)
+    gets rho g sin(theta) dx^3 x 20 of drive, the walls there take 0.25 of it; so the bed takes
+    tau_b = 0.75 drive / (L W). The layers below the surface (walls, pores) do not enter."""
+    dx, L, W, S = 1e-3, 0.01, 0.004, 0.05
+    sin_t = S / np.sqrt(1 + S * S)
+    per_node = 1000.0 * 9.81 * sin_t * dx ** 3
+    drive_above = per_node * 20
+    blocks = []
+    for noise in (-0.01, 0.01):  # two profiles, the walls' force fluctuating about its mean
+        rows = np.zeros((4, 10))
+        rows[:, 0] = np.arange(4)
+        rows[:, 1] = (np.arange(4) + 0.5) * dx
+        rows[:, 6] = [4, 6, 10, 10]
+        rows[:, 7] = [5e-7, 1e-7, (0.125 + noise) * drive_above, (0.125 - noise) * drive_above]
+        blocks.append(rows)
+    sb = flume.bed_stress_budget(blocks, z_bed=2e-3, S=S, dx=dx, L=L, W=W)
+    assert sb.n_profiles == 2
+    assert sb.drive_above == pytest.approx(drive_above, rel=1e-12)
+    assert sb.faces_above == pytest.approx(0.25 * drive_above, rel=1e-12)
+    assert sb.tau_b == pytest.approx(0.75 * drive_above / (L * W), rel=1e-12)
+    assert sb.bed_fraction == pytest.approx(0.75, rel=1e-12)
+    assert sb.drive_below == pytest.approx(per_node * 10, rel=1e-12) and sb.faces_below == pytest.approx(6e-7)
+    with pytest.raises(ValueError, match="wall faces"):
+        flume.bed_stress_budget([b[:, :7] for b in blocks], 2e-3, S, dx, L, W)  # profiles before the columns

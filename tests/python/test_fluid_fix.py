@@ -240,6 +240,12 @@ def test_poiseuille_gravity_from_downslope(tmp_path, liggghts_lbm, gravity_first
     exact = ax / (2 * NU) * Y * (H - Y)
     assert rel_l2(last[:, 2], exact) < 1e-3
     assert np.abs(last[:, 4]).max() < 1e-12  # no bed-normal flow
+    # the wall faces' force (columns 7-9, N): the two walls take the drive rho a V, half each
+    # (steady to the profile's 1e-3), in their own layers only
+    drive = 1000.0 * ax * (2 * DX) * (2 * DX) * H
+    assert last[0, 7] + last[-1, 7] == pytest.approx(drive, rel=2e-3)
+    assert last[0, 7] == pytest.approx(last[-1, 7], rel=1e-9)
+    assert np.all(last[1:-1, 7:10] == 0.0)
 
 
 def test_couette_moving_wall(tmp_path, liggghts_lbm):
@@ -373,7 +379,7 @@ MPI_CASES = {
         box=f"0 {6*DX} 0 {5*DX} 0 {7*DX}",
         fluid=f"dx {DX} nu {NU} dt_lbm 0.025 collision bgk Cs 0.1 acceleration 2e-5 0 1e-5 init_velocity 0 1e-4 -1e-4 "
         "boundary ylo freeslip boundary yhi navier 0.001 boundary zlo noslip boundary zhi moving 1e-4 0 0 "
-        "vtk 200 out/f double check_every 50",
+        "vtk 200 out/f double check_every 50 profile 100 prof.txt z",
         grids={1: "1 1 1", 2: "1 1 2", 4: "4 1 1"},
     ),
 }
@@ -394,11 +400,15 @@ def test_mpi_equality(tmp_path, liggghts_lbm, case):
         )
         proc = run(liggghts_lbm, deck, np_=np_)
         assert f"{grid.replace(' ', ' x ')} ranks" in proc.stdout
-        results[np_] = (thermo(proc.stdout), read_vti_global(d / "out" / "f_200.pvti"))
-    t1, v1 = results[1]
+        prof = read_profile(d / "prof.txt") if (d / "prof.txt").exists() else None
+        results[np_] = (thermo(proc.stdout), read_vti_global(d / "out" / "f_200.pvti"), prof)
+    t1, v1, p1 = results[1]
     assert np.abs(v1["velocity"]).max() > 1e-6  # a non-trivial flow
     for np_ in (2, 4):
-        t, v = results[np_]
+        t, v, p = results[np_]
+        if p1 is not None:  # the wall faces' force per layer: sums over ranks, equal to round-off
+            assert np.abs(p1[200][:, 7]).max() > 0.0
+            np.testing.assert_allclose(p[200][:, 7:10], p1[200][:, 7:10], rtol=1e-11, atol=1e-22)
         # populations are updated by exact copies: fields are bitwise equal
         np.testing.assert_array_equal(v["velocity"], v1["velocity"])
         np.testing.assert_array_equal(v["density"], v1["density"])

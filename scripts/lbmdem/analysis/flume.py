@@ -143,6 +143,53 @@ def bed_shear_stress(S: float | F, H: float | F, W: float, rho_f: float = 1000.0
     return wall_factor * rho_f * g * np.asarray(S, float) * H * W / (2 * H + W)
 
 
+@dataclass
+class StressBudget:
+    """The clear water's momentum budget above the bed surface (time means over the profiles)."""
+    tau_b: float            # Pa: (drive of the water above the bed - force of the faces above it) / (L W)
+    tau_b_err: float        # Pa, standard error over the profiles
+    drive_above: float      # N: rho g sin(theta) x fluid volume above the bed surface
+    faces_above: float      # N: the wall faces' x-force in the layers above it
+    drive_below: float      # N
+    faces_below: float      # N
+    bed_fraction: float     # tau_b L W / drive_above: the share of the clear water's drive the bed takes
+    n_profiles: int
+
+
+def bed_stress_budget(blocks: list[F], z_bed: float, S: float, dx: float, L: float, W: float,
+                      rho_f: float = 1000.0, g: float = G) -> StressBudget:
+    """Bed shear stress from the fluid's momentum budget (no wall-correction factor).
+
+    ``blocks``: rows ``index z ux uy uz rho fluid_nodes wall_fx wall_fy wall_fz`` of fix lbm/fluid's
+    ``profile N file z`` output (wall_f*: the fluid's force on the box's wall faces in the layer, N).
+    The fluid is driven by the body force rho g sin(theta) per unit volume; in the time mean the
+    water above the bed surface gives its drive to the side walls and the lid there and, through
+    the bed surface, to the bed: tau_b = (drive above - faces above) / (L W), S = tan(theta).
+    Grains above the surface (in transport) count as part of the bed; the column's momentum change
+    averages out over a steady window.
+    """
+    sin_t = S / np.sqrt(1.0 + S * S)
+    taus, da, fa, db, fb = [], [], [], [], []
+    for rows in blocks:
+        rows = np.asarray(rows, float)
+        if rows.ndim != 2 or rows.shape[1] < 10 or not np.all(np.isfinite(rows[:, 7])):
+            continue
+        above = rows[:, 1] > z_bed
+        drive = rho_f * g * sin_t * dx ** 3 * rows[:, 6]
+        da.append(float(drive[above].sum()))
+        fa.append(float(rows[above, 7].sum()))
+        db.append(float(drive[~above].sum()))
+        fb.append(float(rows[~above, 7].sum()))
+        taus.append((da[-1] - fa[-1]) / (L * W))
+    if not taus:
+        raise ValueError("no profile carries the wall faces' force (fix lbm/fluid before 2026-12-24)")
+    t = np.array(taus)
+    err = float(t.std(ddof=1) / np.sqrt(t.size)) if t.size > 1 else float("nan")
+    tau = float(t.mean())
+    return StressBudget(tau, err, float(np.mean(da)), float(np.mean(fa)), float(np.mean(db)), float(np.mean(fb)),
+                        tau * L * W / float(np.mean(da)), int(t.size))
+
+
 def shields(tau_b: float | F, d: float, rho_s: float = 2471.0, rho_f: float = 1000.0, g: float = G) -> F:
     """Eq. 2, tau* = tau_b / ((rho_s - rho_f) g d)."""
     return np.asarray(tau_b, float) / ((rho_s - rho_f) * g * d)

@@ -304,8 +304,9 @@ def read_profile_blocks(path: str | Path) -> list[tuple[int, np.ndarray]]:
     """The blocks of fix lbm/fluid's ``profile N file z`` output as (DEM timestep, rows).
 
     The file holds blocks headed ``# lbm_step S timestep T`` of lines
-    ``index position ux uy uz rho fluid_nodes``; each block's rows are returned
-    as an (n, 7) array in that column order.  A missing file gives no blocks.
+    ``index position ux uy uz rho fluid_nodes [wall_fx wall_fy wall_fz]``; each block's rows are
+    returned as an (n, 7) array in that column order, (n, 10) where the file has the wall faces'
+    force (fix lbm/fluid since 2026-12-24).  A missing file gives no blocks.
     A run continued from restart files (``in.resume``) writes ``<stem>.<STEP>.<suffix>``
     beside the file, STEP the restart's step: those are joined in, each replacing the blocks of the
     earlier files after its STEP (written by the interrupted run past its last restart).
@@ -336,8 +337,12 @@ def _profile_file_blocks(p: Path) -> list[tuple[int, np.ndarray]]:
             continue
         v = line.split()
         if len(v) >= 7 and blocks:
-            blocks[-1][1].append([float(x) for x in v[:7]])
-    return [(t, np.array(rows, dtype=float).reshape(-1, 7)) for t, rows in blocks]
+            blocks[-1][1].append([float(x) for x in v[:10 if len(v) >= 10 else 7]])
+    out = []
+    for t, rows in blocks:
+        width = 10 if rows and all(len(r) == 10 for r in rows) else 7
+        out.append((t, np.array([r[:width] for r in rows], dtype=float).reshape(-1, width)))
+    return out
 
 
 def read_profile(path: str | Path, tmin_step: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -415,6 +420,11 @@ def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_f
                                 "t_last": float(rho_t[-1])}
         figs += [str(p) for p in plots.plot_series(rho_t, {"mean fluid density": rho_f}, out / "fluid_density",
                                                    "time t (s)", r"mean fluid density (kg/m$^3$)")]
+    blocks = [rows for step, rows in read_profile_blocks(deck.folder / deck.dumps.get("profile", "post/profile.txt"))
+              if step * deck.dt >= t_from and rows.shape[1] >= 10]
+    if blocks:  # the bed shear stress from the fluid's momentum budget, next to eq. 7's
+        sb = flume.bed_stress_budget(blocks, pt.z_bed, float(m["slope"]), float(m["dx"]), float(m["L"]), float(m["W"]))
+        res["stress_budget"] = {**sb.__dict__, "tau_star": float(flume.shields(sb.tau_b, d, float(m.get("rho_s", 2471.0))))}
     if orientation_analysis and not m.get("spheres", False):
         try:
             res["orientation"] = analyse_orientation_series(deck, s, tpl, pt.z_bed, out, t_from)
