@@ -145,8 +145,8 @@ class FluidSolver {
   // lbm_boundary.h) per plane along `axis`, taken during the next step
   // (between the walls and the sweep; it costs one pass over the face nodes
   // then, nothing otherwise). face_forces() (collective) returns it, 3
-  // components per plane, lattice units, summed over ranks; empty if none
-  // was taken since the last request.
+  // components per plane, lattice units, summed over ranks, of the last
+  // step that took them; empty before the first.
   void request_face_forces(int axis) { face_force_axis_ = axis; }
   std::vector<double> face_forces() const;
 

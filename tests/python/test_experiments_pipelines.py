@@ -113,7 +113,23 @@ def test_flume_pipeline_flux_bed_and_orientation(tmp_path, lib):
     write_dump(d.folder / "post" / "bodies.1.dump", frames)
     for fr in atoms:
         write_dump(d.folder / "post" / f"atoms.{fr.timestep}.dump", [fr])
+    # the fluid's profile with the wall faces' force: 60 layers of 40 x 11 fluid nodes; above the bed
+    # surface (z = 0.02: layers 20..59) the walls take 0.7 of the drive, so the bed takes 0.3 of it
+    S, dxf = 0.05, 1e-3
+    per_layer = 1000.0 * 9.81 * S / np.sqrt(1 + S * S) * dxf ** 3 * 440
+    lines = ["# fix lbm lbm/fluid plane-averaged profile along z: index position[m] ux uy uz [m/s] rho[kg/m^3] "
+             "fluid_nodes wall_fx wall_fy wall_fz [N]"]
+    for step in (5001, 20001, 39001):  # one before the window (t = 0.5 s): not counted
+        lines.append(f"# lbm_step {step} timestep {step}")
+        for k in range(60):
+            fx = (0.7 if step > 10000 else 5.0) * per_layer if k >= 20 else 0.1 * per_layer
+            lines.append(f"{k} {(k + 0.5) * dxf} 0.1 0 0 1000 440 {fx} 0 {-1e-3}")
+    (d.folder / "post" / "profile.txt").write_text("\n".join(lines) + "\n")
     res = pipelines.analyse_flume(d.folder, t_average_from=1.0)
+    sb = res["stress_budget"]
+    assert sb["n_profiles"] == 2
+    assert sb["tau_b"] == pytest.approx(0.3 * 40 * per_layer / (0.04 * 0.011), rel=1e-9)
+    assert sb["bed_fraction"] == pytest.approx(0.3, rel=1e-9)
     vol = np.array([tpl[k - 1].volume for k in types])
     assert res["q_s"] == pytest.approx(vol[4:].sum() * 0.2 / (0.04 * 0.011), rel=1e-6)
     assert res["z_bed"] == pytest.approx(0.02)

@@ -423,8 +423,13 @@ def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_f
     blocks = [rows for step, rows in read_profile_blocks(deck.folder / deck.dumps.get("profile", "post/profile.txt"))
               if step * deck.dt >= t_from and rows.shape[1] >= 10]
     if blocks:  # the bed shear stress from the fluid's momentum budget, next to eq. 7's
-        sb = flume.bed_stress_budget(blocks, pt.z_bed, float(m["slope"]), float(m["dx"]), float(m["L"]), float(m["W"]))
-        res["stress_budget"] = {**sb.__dict__, "tau_star": float(flume.shields(sb.tau_b, d, float(m.get("rho_s", 2471.0))))}
+        try:
+            sb = flume.bed_stress_budget(blocks, pt.z_bed, float(m["slope"]), float(m["dx"]), float(m["L"]),
+                                         float(m["W"]))
+            res["stress_budget"] = {**sb.__dict__,
+                                    "tau_star": float(flume.shields(sb.tau_b, d, float(m.get("rho_s", 2471.0))))}
+        except ValueError as exc:  # every block's columns NaN (not taken)
+            res["stress_budget"] = {"error": str(exc)}
     if orientation_analysis and not m.get("spheres", False):
         try:
             res["orientation"] = analyse_orientation_series(deck, s, tpl, pt.z_bed, out, t_from)
