@@ -231,3 +231,10 @@ def test_bed_stress_budget_of_a_known_column():
     assert sb.drive_below == pytest.approx(per_node * 10, rel=1e-12) and sb.faces_below == pytest.approx(6e-7)
     with pytest.raises(ValueError, match="wall faces"):
         flume.bed_stress_budget([b[:, :7] for b in blocks], 2e-3, S, dx, L, W)  # profiles before the columns
+    # the same column speeding up: u_x above the surface rises by 0.01 m/s between the profiles, 0.5 s
+    # apart, so 1000 dx^3 x 20 x 0.02 N of its drive goes to its own acceleration, not to the bed
+    blocks[1][2:, 2] += 0.01
+    sb = flume.bed_stress_budget(blocks, z_bed=2e-3, S=S, dx=dx, L=L, W=W, times=np.array([1.0, 1.5]))
+    rate = 1000.0 * dx ** 3 * 20 * 0.01 / 0.5
+    assert sb.momentum_rate == pytest.approx(rate, rel=1e-9)
+    assert sb.tau_b == pytest.approx((0.75 * drive_above - rate) / (L * W), rel=1e-9)

@@ -154,10 +154,11 @@ class StressBudget:
     faces_below: float      # N
     bed_fraction: float     # tau_b L W / drive_above: the share of the clear water's drive the bed takes
     n_profiles: int
+    momentum_rate: float = 0.0  # N: d/dt of the x-momentum above the surface (fitted; 0 without times)
 
 
 def bed_stress_budget(blocks: list[F], z_bed: float, S: float, dx: float, L: float, W: float,
-                      rho_f: float = 1000.0, g: float = G) -> StressBudget:
+                      rho_f: float = 1000.0, g: float = G, times: F | None = None) -> StressBudget:
     """Bed shear stress from the fluid's momentum budget (no wall-correction factor).
 
     ``blocks``: rows ``index z ux uy uz rho fluid_nodes wall_fx wall_fy wall_fz`` of fix lbm/fluid's
@@ -165,12 +166,14 @@ def bed_stress_budget(blocks: list[F], z_bed: float, S: float, dx: float, L: flo
     The fluid is driven by the body force rho g sin(theta) per unit volume; in the time mean the
     water above the bed surface gives its drive to the side walls and the lid there and, through
     the bed surface, to the bed: tau_b = (drive above - faces above) / (L W), S = tan(theta).
-    Grains above the surface (in transport) count as part of the bed; the column's momentum change
-    averages out over a steady window.
+    Grains above the surface (in transport) count as part of the bed. With ``times`` (s, one per
+    block), the column's momentum change is taken off too: rho dx^3 sum(u_x fluid_nodes) above the
+    surface, its slope fitted over the blocks (a flow still speeding up gives part of its drive to
+    its own acceleration, not to the bed); without it, the window is taken as steady.
     """
     sin_t = S / np.sqrt(1.0 + S * S)
-    taus, da, fa, db, fb = [], [], [], [], []
-    for rows in blocks:
+    taus, da, fa, db, fb, mom, tt = [], [], [], [], [], [], []
+    for k, rows in enumerate(blocks):
         rows = np.asarray(rows, float)
         if rows.ndim != 2 or rows.shape[1] < 10 or not np.all(np.isfinite(rows[:, 7])):
             continue
@@ -180,14 +183,18 @@ def bed_stress_budget(blocks: list[F], z_bed: float, S: float, dx: float, L: flo
         fa.append(float(rows[above, 7].sum()))
         db.append(float(drive[~above].sum()))
         fb.append(float(rows[~above, 7].sum()))
+        mom.append(float(rho_f * dx ** 3 * np.sum(rows[above, 2] * rows[above, 6])))
+        tt.append(float(times[k]) if times is not None else 0.0)
         taus.append((da[-1] - fa[-1]) / (L * W))
     if not taus:
         raise ValueError("no profile carries the wall faces' force (fix lbm/fluid before 2026-12-24)")
     t = np.array(taus)
+    dpdt = float(np.polyfit(tt, mom, 1)[0]) if times is not None and len(set(tt)) > 1 else 0.0
+    t = t - dpdt / (L * W)
     err = float(t.std(ddof=1) / np.sqrt(t.size)) if t.size > 1 else float("nan")
     tau = float(t.mean())
     return StressBudget(tau, err, float(np.mean(da)), float(np.mean(fa)), float(np.mean(db)), float(np.mean(fb)),
-                        tau * L * W / float(np.mean(da)), int(t.size))
+                        tau * L * W / float(np.mean(da)), int(t.size), dpdt)
 
 
 def shields(tau_b: float | F, d: float, rho_s: float = 2471.0, rho_f: float = 1000.0, g: float = G) -> F:

@@ -420,12 +420,13 @@ def analyse_flume(folder: str | Path, out: str | Path | None = None, t_average_f
                                 "t_last": float(rho_t[-1])}
         figs += [str(p) for p in plots.plot_series(rho_t, {"mean fluid density": rho_f}, out / "fluid_density",
                                                    "time t (s)", r"mean fluid density (kg/m$^3$)")]
-    blocks = [rows for step, rows in read_profile_blocks(deck.folder / deck.dumps.get("profile", "post/profile.txt"))
-              if step * deck.dt >= t_from and rows.shape[1] >= 10]
-    if blocks:  # the bed shear stress from the fluid's momentum budget, next to eq. 7's
+    prof = [(step * deck.dt, rows) for step, rows in
+            read_profile_blocks(deck.folder / deck.dumps.get("profile", "post/profile.txt"))
+            if step * deck.dt >= t_from and rows.shape[1] >= 10]
+    if prof:  # the bed shear stress from the fluid's momentum budget, next to eq. 7's
         try:
-            sb = flume.bed_stress_budget(blocks, pt.z_bed, float(m["slope"]), float(m["dx"]), float(m["L"]),
-                                         float(m["W"]))
+            sb = flume.bed_stress_budget([r for _, r in prof], pt.z_bed, float(m["slope"]), float(m["dx"]),
+                                         float(m["L"]), float(m["W"]), times=np.array([tb for tb, _ in prof]))
             res["stress_budget"] = {**sb.__dict__,
                                     "tau_star": float(flume.shields(sb.tau_b, d, float(m.get("rho_s", 2471.0))))}
         except ValueError as exc:  # every block's columns NaN (not taken)
