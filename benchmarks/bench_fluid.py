@@ -67,6 +67,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -716,18 +717,22 @@ def main() -> int:
         # Interleaved rounds in one invocation: every round runs our driver and
         # lbmpy for every rank count, alternately; the table printed last is
         # the median over the rounds (ratios from figures measured side by side).
-        files, rounds = [], []
-        for k in range(args.rounds):
-            print(f"=== round {k + 1}/{args.rounds}", flush=True)
-            raw_k = one_round(driver, ranks, args)
-            fk = Path(f"{args.json or 'bench_fluid'}.round{k + 1}.json")
-            fk.write_text(json.dumps(raw_k, indent=1, default=str))
-            files.append(str(fk))
-            rounds.append(raw_k)
-        if args.json:
-            Path(args.json).write_text(json.dumps({"rounds": rounds}, indent=1, default=str))
-        print()
-        rc = aggregate(files)
+        # Per-round files sit beside --json; without it they go to a scratch
+        # folder that is removed afterwards (nothing is left in the cwd).
+        with tempfile.TemporaryDirectory(prefix="bench_fluid_") as scratch:
+            stem = args.json or str(Path(scratch) / "bench_fluid")
+            files, rounds = [], []
+            for k in range(args.rounds):
+                print(f"=== round {k + 1}/{args.rounds}", flush=True)
+                raw_k = one_round(driver, ranks, args)
+                fk = Path(f"{stem}.round{k + 1}.json")
+                fk.write_text(json.dumps(raw_k, indent=1, default=str))
+                files.append(str(fk))
+                rounds.append(raw_k)
+            if args.json:
+                Path(args.json).write_text(json.dumps({"rounds": rounds}, indent=1, default=str))
+            print()
+            rc = aggregate(files)
         print(f"load average {load_average():.2f} at end")
         return rc
     raw = one_round(driver, ranks, args)
