@@ -74,7 +74,14 @@ def test_fluid_decks_contents(tmp_path, lib):
     t = f.input.read_text()
     th = np.arctan(0.05)
     assert f"vector {np.sin(th):.10g} 0 {-np.cos(th):.10g}" in t
-    assert "boundary y navier" in t and "boundary zlo noslip boundary zhi freeslip" in t
+    assert f"boundary y navier {decks.FLUME_NAVIER_SLIP_DX * 1e-3:g} boundary zlo noslip boundary zhi freeslip" in t
+    assert f.meta["navier_slip"] == pytest.approx(decks.FLUME_NAVIER_SLIP_DX * 1e-3)
+    fb = decks.flume_deck(tmp_path / "flb", lib, fl, 0.05, n_grains=10, L=0.03, W=0.011, H=0.05, sim_time=0.1,
+                          navier_slip=0.0021)
+    assert "boundary y navier 0.0021 boundary zlo" in fb.input.read_text()
+    for bad in (-1e-4, 0.006):  # a negative slip length, or one beyond the half width
+        with pytest.raises(ValueError, match="navier_slip"):
+            decks.flume_deck(tmp_path / "bad_b", lib, fl, 0.05, n_grains=10, L=0.03, W=0.011, H=0.05, navier_slip=bad)
     assert "gravity_from grav downslope x" in t and "particles_in_region 10" in t
     # ranks split the flume along x only (LIGGGHTS' default cuts the height for 2 ranks: the bed on one rank)
     assert "\nprocessors * 1 1\nregion domain" in t
@@ -135,6 +142,13 @@ def test_cli_writes_decks(tmp_path, repo):
     assert ns.func(ns) == 0 and (tmp_path / "rep" / "in.repose").exists()
     ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "fl"), "--library", str(tmp_path / "lib")])
     assert ns.func(ns) == 0 and (tmp_path / "fl" / "S0.05_sk0.7" / "in.flume").exists()
+    ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "flb"), "--library", str(tmp_path / "lib"),
+                       "--navier-slip", "0.0007"])
+    assert ns.func(ns) == 0 and "boundary y navier 0.0007 " in (tmp_path / "flb" / "S0.05_sk0.7" / "in.flume").read_text()
+    ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "flc"), "--library", str(tmp_path / "lib"),
+                       "--navier-slip", "0.01"])
+    with pytest.raises(SystemExit, match="--navier-slip 0.01"):
+        ns.func(ns)
     ns = p.parse_args(["settling", "--grains", "1", "--out", str(tmp_path / "st"), "--library", str(tmp_path / "lib")])
     assert ns.func(ns) == 0 and len(list((tmp_path / "st").rglob("in.settling"))) == 5
 
@@ -232,6 +246,9 @@ def test_shipped_paper_flume_decks_leave_mach_headroom(repo):
             assert u_max == pytest.approx(flume_u_max(p, S)) and ma == p["mach"], folder
             # the node-local mass fix (`yes`) pumped a bed pore node to the guard (docs/coupling.md, "Limitations")
             assert re.search(r"^fix couple .* mass_conserving global", text, re.M), folder
+            # the side walls' slip length calibrated against eq. 7 (docs/experiments.md, "Where the drive goes")
+            b = float(re.search(r"boundary y navier (\S+)", text).group(1))
+            assert b == pytest.approx(decks.FLUME_NAVIER_SLIP_DX * p["dx"]), folder
             dt = decks.FluidSpec(dx=p["dx"], u_max=u_max, mach=ma).dt_lbm(dem_dt)
             peak = 1.3 * 1.31 * math.sqrt(S / 0.05)
             assert peak * dt / p["dx"] / cs < 0.3, f"{folder}: Mach {peak * dt / p['dx'] / cs:.3f} at {peak:.2f} m/s"

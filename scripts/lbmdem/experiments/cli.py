@@ -286,6 +286,9 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
     slopes = p["slopes"] if args.sweep else (args.slope,)
     out = _out(args, "flume_spheres" if args.spheres else "flume")
     n = args.grains or p["n_grains"]
+    if args.navier_slip is not None and not 0.0 <= args.navier_slip <= 0.5 * p["W"]:
+        sys.exit(f"--navier-slip {args.navier_slip:g}: the side walls' slip length must lie in "
+                 f"[0, W/2 = {0.5 * p['W']:g}] m")
     lib = None if args.spheres else _library(args, max(-(-n // p["max_uses"]), 1))
     decks = []
     for S in slopes:
@@ -300,7 +303,8 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
                                 max_uses=_max_uses(lib or [None], n, p["max_uses"]) if lib else p["max_uses"],
                                 sim_time=p["sim_time"], seed=args.seed,
                                 sphere_diameter=p["sphere_diameter"] if args.spheres else None,
-                                rho_s=p["sphere_rho"] if args.spheres else 2471.0))
+                                rho_s=p["sphere_rho"] if args.spheres else 2471.0,
+                                navier_slip=args.navier_slip))
     print(f"wrote {len(decks)} flume deck(s) under {out}")
     return decks
 
@@ -591,6 +595,10 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="store_true", help="all slopes of the scale")
     p.add_argument("--sk", type=float, help="shrinkage coefficient (default the scale's calibrated 0.70)")
     p.add_argument("--spheres", action="store_true", help="glass-sphere reference flume")
+    p.add_argument("--navier-slip", type=float, metavar="B",
+                   help="slip length of the side walls' Navier rule in m (fix lbm/fluid `boundary y navier B`; "
+                        "default decks.FLUME_NAVIER_SLIP_DX lattice spacings, calibrated against eq. 7's "
+                        "wall-corrected bed shear stress, docs/experiments.md)")
     p.add_argument("--resume", metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (a flume deck folder) from its newest complete restart file "
                         "(the main run writes one every 0.5 s simulated), then analyse it")

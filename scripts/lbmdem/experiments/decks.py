@@ -584,6 +584,10 @@ FLUME_PROCESSORS = "* 1 1"
 # on the bench bed of 1000 grains (20 000 spheres, 2 ranks) 0.25 d kept 7.2 neighbours per sphere and
 # cost 1.01 s per 1000 DEM steps, 0.1 d 1.8 and 0.67 s (docs/performance.md, "The coupled flume step").
 FLUME_SKIN = 0.1
+# Slip length of the side walls' Navier rule, in lattice spacings: the paper's wall rule (Zhang et al. 2022)
+# gives no value; 0.5 dx is a guess that leaves the bed 0.53-0.59x eq. 7's stress at S = 0.05
+# (docs/experiments.md, "Where the drive goes").
+FLUME_NAVIER_SLIP_DX = 0.5
 
 
 def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: FluidSpec, slope: float,
@@ -615,7 +619,9 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
     if dt is None:
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
-    b = navier_slip if navier_slip is not None else 0.5 * fluid.dx
+    b = navier_slip if navier_slip is not None else float(f"{FLUME_NAVIER_SLIP_DX * fluid.dx:.6g}")
+    if not 0.0 <= b <= 0.5 * W:
+        raise ValueError(f"navier_slip {b:g} m: the side walls' slip length must lie in [0, W/2 = {0.5 * W:g}] m")
     s = run_seeds(67867967, seed, max(len(batches), 1))
     eb = max(int(round(dump_body_every_s / dt)), 1)
     ea = eb * max(int(round(dump_atom_every_s / dump_body_every_s)), 1)  # sphere dumps coincide with body dumps
