@@ -597,8 +597,8 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--spheres", action="store_true", help="glass-sphere reference flume")
     p.add_argument("--navier-slip", type=float, metavar="B",
                    help="slip length of the side walls' Navier rule in m (fix lbm/fluid `boundary y navier B`; "
-                        "default decks.FLUME_NAVIER_SLIP_DX lattice spacings, calibrated against eq. 7's "
-                        "wall-corrected bed shear stress, docs/experiments.md)")
+                        "default decks.FLUME_NAVIER_SLIP_DX = 0.5 lattice spacings; its effect on the bed shear "
+                        "stress: docs/experiments.md, 'Where the drive goes')")
     p.add_argument("--resume", metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (a flume deck folder) from its newest complete restart file "
                         "(the main run writes one every 0.5 s simulated), then analyse it")

@@ -585,8 +585,9 @@ FLUME_PROCESSORS = "* 1 1"
 # cost 1.01 s per 1000 DEM steps, 0.1 d 1.8 and 0.67 s (docs/performance.md, "The coupled flume step").
 FLUME_SKIN = 0.1
 # Slip length of the side walls' Navier rule, in lattice spacings: the paper's wall rule (Zhang et al. 2022)
-# gives no value; 0.5 dx is a guess that leaves the bed 0.53-0.59x eq. 7's stress at S = 0.05
-# (docs/experiments.md, "Where the drive goes").
+# gives no value. 1.0 and 1.5 dx gave the S = 0.073 bed the same share of the drive (13 %; eq. 7 assumes
+# 17 %) and the clear water the same speed, as the rule's slip velocity saturates in b (lbm_boundary.h:
+# b / (3 + 8 b) of 9 u1 - u2); docs/experiments.md, "Where the drive goes". So 0.5 dx stays.
 FLUME_NAVIER_SLIP_DX = 0.5
 
 
