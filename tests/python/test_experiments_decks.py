@@ -246,7 +246,7 @@ def test_shipped_paper_flume_decks_leave_mach_headroom(repo):
             assert u_max == pytest.approx(flume_u_max(p, S)) and ma == p["mach"], folder
             # the node-local mass fix (`yes`) pumped a bed pore node to the guard (docs/coupling.md, "Limitations")
             assert re.search(r"^fix couple .* mass_conserving global", text, re.M), folder
-            # the side walls' slip length calibrated against eq. 7 (docs/experiments.md, "Where the drive goes")
+            # the side walls' slip length is the generator's default (docs/experiments.md, "Where the drive goes")
             b = float(re.search(r"boundary y navier (\S+)", text).group(1))
             assert b == pytest.approx(decks.FLUME_NAVIER_SLIP_DX * p["dx"]), folder
             dt = decks.FluidSpec(dx=p["dx"], u_max=u_max, mach=ma).dt_lbm(dem_dt)
