@@ -279,16 +279,18 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _flume_decks(args: argparse.Namespace) -> list[Any]:
-    from lbmdem.experiments.decks import FluidSpec, flume_deck
+    from lbmdem.experiments.decks import FluidSpec, check_navier_slip, flume_deck
     from lbmdem.experiments.scales import flume_u_max, params
 
     p = params(args.scale, "flume")
     slopes = p["slopes"] if args.sweep else (args.slope,)
     out = _out(args, "flume_spheres" if args.spheres else "flume")
     n = args.grains or p["n_grains"]
-    if args.navier_slip is not None and not 0.0 <= args.navier_slip <= 0.5 * p["W"]:
-        sys.exit(f"--navier-slip {args.navier_slip:g}: the side walls' slip length must lie in "
-                 f"[0, W/2 = {0.5 * p['W']:g}] m")
+    if args.navier_slip is not None:
+        try:
+            check_navier_slip(args.navier_slip, p["W"])
+        except ValueError as exc:
+            sys.exit(f"--navier-slip {args.navier_slip:g}: {exc}")
     lib = None if args.spheres else _library(args, max(-(-n // p["max_uses"]), 1))
     decks = []
     for S in slopes:

@@ -591,6 +591,12 @@ FLUME_SKIN = 0.1
 FLUME_NAVIER_SLIP_DX = 0.5
 
 
+def check_navier_slip(b: float, W: float) -> None:
+    """The side walls' slip length b [m] must lie in [0, W/2] (ValueError naming the range otherwise)."""
+    if not 0.0 <= b <= 0.5 * W:
+        raise ValueError(f"navier_slip {b:g} m: the side walls' slip length must lie in [0, W/2 = {0.5 * W:g}] m")
+
+
 def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: FluidSpec, slope: float,
                n_grains: int = 1000, L: float = 0.12, W: float = 10.5e-3, H: float = 0.15, max_uses: int = 2,
                sim_time: float = 40.0, dt: float | None = None, navier_slip: float | None = None,
@@ -621,8 +627,7 @@ def flume_deck(folder: str | Path, library: Sequence[LibraryEntry], fluid: Fluid
         dt = float(f"{min(contact_time(mass, c.kn) / 25, 2e-5):.2g}")
     steps = int(math.ceil(sim_time / dt))
     b = navier_slip if navier_slip is not None else float(f"{FLUME_NAVIER_SLIP_DX * fluid.dx:.6g}")
-    if not 0.0 <= b <= 0.5 * W:
-        raise ValueError(f"navier_slip {b:g} m: the side walls' slip length must lie in [0, W/2 = {0.5 * W:g}] m")
+    check_navier_slip(b, W)
     s = run_seeds(67867967, seed, max(len(batches), 1))
     eb = max(int(round(dump_body_every_s / dt)), 1)
     ea = eb * max(int(round(dump_atom_every_s / dump_body_every_s)), 1)  # sphere dumps coincide with body dumps
