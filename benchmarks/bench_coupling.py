@@ -59,18 +59,18 @@ def run_case(exe: str, work: Path, nbodies: int, lbm_steps: int, coupled: bool, 
         raise RuntimeError(proc.stdout[-3000:] + proc.stderr[-2000:])
     loops = [float(m) for m in re.findall(r"Loop time of ([0-9.eE+-]+)", proc.stdout)]
     out = dict(loop=loops[-1], atoms=None)
-    rows = []
-    inside = False
+    rows: list[list[float]] = []
+    width = 0  # columns of the last table's header; rows of another width are not thermo rows
     for line in proc.stdout.splitlines():
-        s = line.strip()
-        if s.startswith("Step"):
-            inside, rows = True, []
+        s = line.split()
+        if s[:1] == ["Step"]:
+            width, rows = len(s), []
             continue
-        if inside:
+        if width and len(s) == width:
             try:
-                rows.append([float(v) for v in s.split()])
+                rows.append([float(v) for v in s])
             except ValueError:
-                inside = False
+                width = 0
     if coupled:
         first, last = rows[0], rows[-1]
         out.update(atoms=last[1], links=last[2], fallbacks=last[3], solid=last[4], bodies=last[6],

@@ -97,19 +97,20 @@ def run(exe: Path, deck: Path, np_: int = 1, check: bool = True, timeout: float 
 
 
 def thermo(text: str) -> np.ndarray:
-    rows, inside = [], False
+    """The last run's thermo rows as wide as its header (other lines skipped: warnings, the line of freed
+    memory LIGGGHTS 3.8's error handler may print after an ERROR line)."""
+    rows, width = [], 0
     for line in text.splitlines():
-        s = line.strip()
-        if s.startswith("Step"):
-            inside = True
-            rows = []  # keep the last run's table only
+        s = line.split()
+        if s[:1] == ["Step"]:
+            width, rows = len(s), []  # keep the last run's table only
             continue
-        if inside:
-            if s.startswith("Loop time") or not s:
-                inside = False
-                continue
+        if line.startswith("Loop time"):
+            width = 0
+            continue
+        if width and len(s) == width:
             try:
-                rows.append([float(v) for v in s.split()])
+                rows.append([float(v) for v in s])
             except ValueError:
                 continue
     return np.array(rows)

@@ -55,17 +55,19 @@ def run(exe: Path, deck: Path, np_: int = 1, check: bool = True, timeout: float 
 
 
 def thermo(log_text: str) -> np.ndarray:
-    """Rows of the thermo table(s) (all runs), as floats."""
-    rows, inside = [], False
+    """Rows of the thermo table(s) (all runs) as wide as their header, as floats: anything else between
+    them is skipped, such as the line LIGGGHTS 3.8's error handler prints from freed memory one time in
+    five after an ERROR line (a 'Tip of the day' or 'Comment' of its PUBLIC build)."""
+    rows, width = [], 0
     for line in log_text.splitlines():
-        if line.strip().startswith("Step"):
-            inside = True
+        parts = line.split()
+        if parts[:1] == ["Step"]:
+            width = len(parts)
             continue
-        if inside:
-            if line.startswith("Loop time"):
-                inside = False
-                continue
-            parts = line.split()
+        if line.startswith("Loop time"):
+            width = 0
+            continue
+        if width and len(parts) == width:
             try:
                 rows.append([float(p) for p in parts])
             except ValueError:
