@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from lbmdem.accuracy import claim, pareto, planner, sweep
-from lbmdem.accuracy.scenes import all_scenes, dem_preamble, di_felice_wall_factor, schiller_naumann_cd, viscosity_for_reynolds
+from lbmdem.accuracy.scenes import (SphereInWater, all_scenes, brown_lawler_cd, dem_preamble, di_felice_wall_factor,
+                                    schiller_naumann_cd, terminal_velocity, viscosity_for_reynolds)
 from lbmdem.accuracy.settings import Settings
 from lbmdem.cli import main as lbmdem_main
 
@@ -48,6 +49,50 @@ def test_viscosity_for_reynolds_gives_the_schiller_naumann_balance() -> None:
         drag = schiller_naumann_cd(re) * 0.5 * 1000.0 * u * u * math.pi * d * d / 4
         assert drag == pytest.approx(weight, rel=1e-12)
 
+
+
+def test_terminal_velocity_balances_weight_and_drag_of_each_correlation() -> None:
+    """The bisection against the drag balance written out; and against viscosity_for_reynolds (Schiller-Naumann)."""
+    d, s, nu = 4.14e-3, 2.471, 1e-6
+    for cd in (schiller_naumann_cd, brown_lawler_cd):
+        u = terminal_velocity(d, s, nu, cd)
+        weight = (s - 1.0) * 1000.0 * math.pi / 6 * d**3 * 9.81
+        assert cd(u * d / nu) * 0.5 * 1000.0 * u * u * math.pi * d * d / 4 == pytest.approx(weight, rel=1e-9)
+    nu30 = viscosity_for_reynolds(30.0, 4e-3, 2.5)
+    assert terminal_velocity(4e-3, 2.5, nu30, schiller_naumann_cd) == pytest.approx(30.0 * nu30 / 4e-3, rel=1e-9)
+    # Brown & Lawler (2003) at Re 1000: 24/Re (1 + 0.150 Re^0.681) + 0.407/(1 + 8710/Re), by hand 0.4634
+    assert brown_lawler_cd(1000.0) == pytest.approx(0.4634, abs=2e-4)
+    # Ferguson & Church (2004), smooth spheres (C1 18, C2 0.4), as an independent estimate: 0.432 m/s
+    r_g_d2 = (s - 1.0) * 9.81 * d * d
+    u_fc = r_g_d2 / (18.0 * nu + math.sqrt(0.75 * 0.4 * r_g_d2 * d))
+    assert terminal_velocity(d, s, nu, brown_lawler_cd) == pytest.approx(u_fc, rel=0.03)
+
+
+def test_sphere_water_deck_is_periodic_at_the_grains_reynolds_number(tmp_path: Path) -> None:
+    sc = SphereInWater()
+    assert 1500 < sc.re < 2100  # the paper's grains settle at Re 900-1700 (Fig. 3); a sphere of their d_o a bit faster
+    deck = sc.write(tmp_path / "sw", sc.baseline)
+    text = deck.input.read_text()
+    assert "boundary p p f" in text and "boundary x periodic boundary y periodic boundary z noslip" in text
+    assert "nu 1e-06" in text and "Cs 0.1" in text and deck.tau > 0.5
+    assert sc.name in all_scenes(REPO / "multisphere_templates")
+    assert sc.reference in sweep.full_plan(sc) and len(sweep.full_plan(sc)) < 26
+
+
+def test_magic_reaches_every_scene_deck_and_old_records_read_as_the_default(tmp_path: Path) -> None:
+    """Settings.magic goes into the fluid line of the sphere scenes (fluid_keywords) and of the grain scene
+    (decks.FluidSpec); 3/16, the fix's default, is left out; a stored record without the knob is 3/16."""
+    scenes = all_scenes(REPO / "multisphere_templates")
+    for name in ("sphere_water", "grain"):
+        sc = scenes[name]
+        small = sc.write(tmp_path / f"{name}_small", sc.baseline.with_(magic=0.001, d_dx=4.0)).input.read_text()
+        default = sc.write(tmp_path / f"{name}_default", sc.baseline.with_(d_dx=4.0)).input.read_text()
+        assert "magic 0.001" in small and "magic" not in default, name
+    bgk = Settings(collision="bgk", magic=0.001).model_keywords(1e-3, 1e-4)
+    assert "collision bgk" in bgk and not any(k.startswith("magic") for k in bgk)
+    stored = Settings().as_dict()
+    del stored["magic"]
+    assert Settings.same(stored, Settings()) and not Settings.same(stored, Settings(magic=0.25))
 
 def test_quick_map_records_every_run_with_settings_error_and_cost(quick_map) -> None:
     tmp, records = quick_map

@@ -82,7 +82,7 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
         scene.entry()
         s = base.with_(d_dx=scene.diameter / dx, shrink=sk)
         for r in runs:
-            if r["grain"] == grain and r["settings"] == s.as_dict():
+            if r["grain"] == grain and Settings.same(r["settings"], s):
                 return r
         rec = sweep.run_one(scene, s, workdir, exe, ranks, timeout)
         rec["grain"], rec["dx"] = grain, dx

@@ -233,7 +233,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     m = sub.add_parser("map", help="run the cost/accuracy map (records not in the store yet)")
     _common(m)
     m.add_argument("--quick", action="store_true", help="tiny lattices (d/dx 3-6), minutes; what the tests run")
-    m.add_argument("--scenes", nargs="+", help="scene names (default: all): sphere_re2 sphere_re10 sphere_re30 "
+    m.add_argument("--scenes", nargs="+", help="scene names (default: all): sphere_re2 sphere_re10 sphere_re30 sphere_water "
                                                 "grain bed")
     m.add_argument("--store", default=str(DEFAULT_STORE), help="JSON store of the records")
     m.add_argument("--jobs", type=int, default=1, help="serial runs at a time")

@@ -49,7 +49,7 @@ def _combined(records: Sequence[Record], scenes: tuple[str, ...], d_dx: float | 
     per: dict[str, dict[str, Record]] = {}
     for name in scenes:
         for r in candidates(records, name, d_dx):
-            per.setdefault(json.dumps(r["settings"], sort_keys=True), {})[name] = r
+            per.setdefault(json.dumps(Settings.from_dict(r["settings"]).as_dict(), sort_keys=True), {})[name] = r
     out = []
     for runs in per.values():
         if len(runs) != len(scenes):

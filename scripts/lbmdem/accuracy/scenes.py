@@ -4,6 +4,11 @@
   settling from rest in a closed box of 6 d x 6 d (no-slip walls); the viscosity is chosen so that the
   Schiller-Naumann terminal velocity has Re = 2, 10 or 30. Observable: terminal velocity (slope of z(t) over
   the last 30 % of the run). Correlation: Schiller & Naumann (1933) with the wall factor of Di Felice (1996).
+* ``sphere_water``: a sphere of the grains' mean size and density (d = 4.14 mm, rho_s = 2471 kg/m^3, the paper's
+  d_o and the decks' grain density) settling in water (nu = 1e-6 m^2/s) at the grains' Reynolds number (~1800,
+  Galileo number ~1000), in a periodic 7 d x 7 d box 38 d tall (no-slip floor and lid), the settling
+  experiment's fluid model. Observable: terminal velocity (last 30 % of 0.3 s). Correlation: Brown & Lawler
+  (2003), unbounded (the box holds 2.5e-4 of solid: no hindrance to speak of).
 * ``grain``: grain IN-coarse-anm-00005 of the shipped library (d_o 4.67 mm, 20 spheres) settling in water
   through the experiment deck (lbmdem.experiments.decks.settling_deck). Observable: terminal velocity.
 * ``bed``: a resting bed of two layers of 4 mm spheres (36, held fixed) under the flume's driven flow: water
@@ -19,6 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
+
 import numpy as np
 
 from lbmdem.accuracy.settings import Settings
@@ -44,6 +51,24 @@ class SceneDeck:
 def schiller_naumann_cd(re: float) -> float:
     """C_D = 24/Re (1 + 0.15 Re^0.687) (Schiller & Naumann 1933; Clift, Grace & Weber 1978, Re < 800)."""
     return 24.0 / re * (1.0 + 0.15 * re**0.687)
+
+
+def brown_lawler_cd(re: float) -> float:
+    """C_D = 24/Re (1 + 0.150 Re^0.681) + 0.407 / (1 + 8710/Re) (Brown & Lawler 2003, Re < 2e5)."""
+    return 24.0 / re * (1.0 + 0.150 * re**0.681) + 0.407 / (1.0 + 8710.0 / re)
+
+
+def terminal_velocity(d: float, density_ratio: float, nu: float, cd: Callable[[float], float], g: float = G) -> float:
+    """Speed at which the drag cd(Re) rho_f u^2 pi d^2 / 8 balances (rho_s - rho_f) g pi d^3 / 6 (bisection
+    on u^2 = 4 (s - 1) g d / (3 C_D(u d / nu)), whose right side falls with u for these correlations)."""
+    lo, hi = 1e-9, 100.0
+    for _ in range(200):
+        u = 0.5 * (lo + hi)
+        if u * u < 4.0 * (density_ratio - 1.0) * g * d / (3.0 * cd(u * d / nu)):
+            lo = u
+        else:
+            hi = u
+    return 0.5 * (lo + hi)
 
 
 def di_felice_wall_factor(d: float, width: float, re: float) -> float:
@@ -143,6 +168,9 @@ class SphereSettling(Scene):
     kind = "settling"
     primary = "u_terminal"
 
+    dem_boundary = "f f f"
+    fluid_boundary = "boundary x noslip boundary y noslip boundary z noslip"
+
     def __init__(self, re: float, height_d: float, name: str, density_ratio: float = 2.5,
                  wall_gap_dx: float | None = None, width_d: float = 6.0) -> None:
         """wall_gap_dx: start the sphere this many dx from the x = 0 wall (None: on the box axis)."""
@@ -180,12 +208,12 @@ class SphereSettling(Scene):
         wall = ("" if self.wall_gap_dx is None else
                 "fix xwall all wall/gran model hertz tangential history primitive type 1 xplane 0.0\n")
         text = f"""# Cost/accuracy map, scene {self.name}: {self.description}
-{dem_preamble("f f f", (W, W, H), d, dt / s.substeps)}
+{dem_preamble(self.dem_boundary, (W, W, H), d, dt / s.substeps)}
 fix grav all gravity {G:g} vector 0 0 -1
 {wall}create_atoms 1 single {x0:.10g} {W / 2 + 0.2 * dx:.10g} {H - 1.5 * d:.10g} units box
 set atom 1 diameter {d:g} density {rho_p:g}
 fix fl all lbm/fluid dx {dx:.10g} nu {self.nu:.10g} rho {RHO_F:g} {s.fluid_keywords(dx, dt)} &
-    boundary x noslip boundary y noslip boundary z noslip
+    {self.fluid_boundary}
 fix cpl all lbm/couple fluid fl {s.couple_keywords()}
 fix nve all nve/sphere
 variable t equal time
@@ -214,6 +242,39 @@ run {steps * s.substeps}
 
     def correlation(self) -> tuple[float, str]:
         return self.u_expected, "Schiller & Naumann (1933) x Di Felice (1996) wall factor, W/d = 6"
+
+
+class SphereInWater(SphereSettling):
+    """A sphere of the paper grains' mean size and density in water: the grains' Reynolds number (~1800), which
+    the viscous spheres above (Re 2-30) do not reach. Periodic sides, as the settling experiment's box."""
+
+    dem_boundary = "p p f"
+    fluid_boundary = "boundary x periodic boundary y periodic boundary z noslip"
+    diameter = 4.14e-3  # the paper's mean d_o (section 2.3)
+    time = 0.3  # [s] ~3 of the approach's time constants u / (g (s - 1) / (s + 1/2)) at u = 0.44 m/s
+
+    def __init__(self, name: str = "sphere_water", width_d: float = 7.0, height_d: float = 38.0) -> None:
+        from lbmdem.experiments import decks
+
+        self.name = name
+        self.density_ratio = decks.RHO_S / RHO_F
+        self.wall_gap_dx = None
+        self.width_d, self.height_d = width_d, height_d
+        self.nu = decks.NU
+        self.u_expected = terminal_velocity(self.diameter, self.density_ratio, self.nu, brown_lawler_cd)
+        self.re = self.u_expected * self.diameter / self.nu
+        self.u_max = 0.45  # the settling decks' u_max
+        self.description = (f"sphere d = {self.diameter * 1e3:g} mm, rho_s/rho_f = {self.density_ratio:g} in water (nu = "
+                            f"{self.nu:g} m^2/s; Brown & Lawler: {self.u_expected:.3f} m/s, Re {self.re:.0f}), periodic "
+                            f"box {width_d:g} d x {width_d:g} d x {height_d:g} d, no-slip floor and lid, {self.time:g} s")
+        self.baseline = Settings(d_dx=8.0, mach=0.1, cs=0.1, bulk_tau=1.0)  # the settling experiment's fluid
+        self.reference = self.baseline.with_(d_dx=16.0)
+
+    def sim_time(self) -> float:
+        return self.time
+
+    def correlation(self) -> tuple[float, str]:
+        return self.u_expected, "Brown & Lawler (2003), unbounded"
 
 
 class GrainSettling(Scene):
@@ -266,7 +327,8 @@ class GrainSettling(Scene):
         dem_dt = dt_target / s.substeps
         fl = decks.FluidSpec(dx=dx, u_max=self.u_max, mach=s.mach, smagorinsky=s.cs, shrink=s.shrink,
                              interpolation=s.interpolation, bulk_tau=s.bulk_tau, mass_conserving=s.mass_conserving,
-                             precision=s.precision, geometry_tolerance=s.geometry_tolerance, collision=s.collision)
+                             precision=s.precision, geometry_tolerance=s.geometry_tolerance, collision=s.collision,
+                             magic=s.magic)
         d = decks.settling_deck(folder, e, fl, box=box, release_height=self.release_height, sim_time=self.time,
                                 dt=dem_dt, dump_every_s=2e-3)
         dt = fl.dt_lbm(dem_dt)
@@ -396,7 +458,7 @@ run {steps * s.substeps}
 def all_scenes(library: Path) -> dict[str, Scene]:
     # heights: long enough for the velocity to level off (third and fourth fifth of the record within 1 %)
     scenes: list[Scene] = [SphereSettling(2.0, 8.0, "sphere_re2"), SphereSettling(10.0, 12.0, "sphere_re10"),
-                           SphereSettling(30.0, 18.0, "sphere_re30"), GrainSettling(library), RestingBed(),
+                           SphereSettling(30.0, 18.0, "sphere_re30"), SphereInWater(), GrainSettling(library), RestingBed(),
                            GrainSettling(library, name="grain_long", long=True)]
     return {s.name: s for s in scenes}
 

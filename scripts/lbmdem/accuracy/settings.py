@@ -18,6 +18,7 @@ class Settings:
     mach: float = 0.1  # lattice velocity of the scene's u_max over cs (sets dt_lbm)
     precision: str = "double"  # fix lbm/fluid precision
     collision: str = "trt"  # fix lbm/fluid collision
+    magic: float = 3.0 / 16.0  # TRT magic parameter (Ginzburg et al. 2008; 3/16: bounce-back exact for Poiseuille)
     cs: float = 0.1  # Smagorinsky constant, 0 = no LES
     bulk_tau: float = 1.0  # bulk relaxation time (lattice units), 0 = the collision's own bulk viscosity
     shrink: float = 0.0  # Sk of fix lbm/couple (fluid-only shrink, paper eq. 2)
@@ -37,6 +38,12 @@ class Settings:
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in names})
 
+    @classmethod
+    def same(cls, stored: dict[str, Any], s: "Settings") -> bool:
+        """Whether a stored record's settings are s; knobs added after the record was written take their
+        defaults (the value the run had)."""
+        return cls.from_dict(stored) == s
+
     def dt_lbm(self, dx: float, u_max: float) -> float:
         """LBM time step that puts u_max at Mach ``mach``: u_max dt/dx = mach cs."""
         return self.mach * CS_LATTICE * dx / u_max
@@ -53,6 +60,8 @@ class Settings:
         parts = []
         if self.collision != "trt":
             parts.append(f"collision {self.collision}")
+        elif self.magic != 3.0 / 16.0:
+            parts.append(f"magic {self.magic:g}")
         if self.cs > 0:
             parts.append(f"Cs {self.cs:g}")
         if self.bulk_tau > 0:

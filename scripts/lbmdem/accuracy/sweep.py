@@ -34,9 +34,20 @@ def full_plan(scene: Scene) -> list[Settings]:
     resolutions; every other knob one at a time around the baseline."""
     b = scene.baseline
     runs: list[Settings] = [b.with_(d_dx=r) for r in scene.resolutions]
+    # TRT's odd rate towards BGK's (magic 0.001): what moves the sphere at the grains' Reynolds number
+    small_magic = [b.with_(magic=0.001, shrink=sk) for sk in (0.0, 0.35, 0.7)]
     if scene.name == "grain_long":  # the resolution ladder and Sk only (16x the grain scene's cost at d/dx 12)
         return _unique(runs + [b.with_(shrink=sk) for sk in (0.35, 0.7)] + [b.with_(d_dx=6.0, shrink=0.7)]
-                       + [scene.reference])
+                       + small_magic + [scene.reference])
+    if scene.name == "sphere_water":  # d/dx 16 costs ~20 core-minutes: the knobs at d/dx 8, Sk and Mach at 12
+        runs += [b.with_(mach=m) for m in (0.05, 0.2)] + [b.with_(precision="single")]
+        runs += [b.with_(collision="bgk"), b.with_(interpolation="simple"), b.with_(cs=0.0), b.with_(cs=0.17),
+                 b.with_(bulk_tau=0.0), b.with_(geometry_tolerance=0.0), b.with_(mass_conserving=False)]
+        runs += [b.with_(magic=m) for m in (0.25, 1.0 / 12.0, 0.01, 0.001)]  # TRT's odd rate towards BGK's
+        runs += [b.with_(shrink=sk) for sk in (0.35, 0.7)]
+        runs += [b.with_(d_dx=12.0, shrink=0.7), b.with_(d_dx=12.0, mach=0.2), b.with_(d_dx=12.0, collision="bgk"),
+                 b.with_(d_dx=12.0, magic=0.001)]
+        return _unique(runs + [scene.reference])
     for r in (6.0, 8.0, 12.0):
         runs += [b.with_(d_dx=r, mach=m) for m in (0.05, 0.1, 0.15, 0.2, 0.3) if m != b.mach]
     runs += [b.with_(d_dx=r, precision="single") for r in scene.resolutions[:-1]]
@@ -46,7 +57,7 @@ def full_plan(scene: Scene) -> list[Settings]:
     runs += [b.with_(substeps=n) for n in (1, 3) if n != b.substeps]
     runs += [b.with_(geometry_tolerance=t) for t in (0.0, 0.25, 0.5) if t != b.geometry_tolerance]
     if scene.kind == "settling" and scene.name == "grain":
-        runs += [b.with_(shrink=sk) for sk in (0.35, 0.7)]
+        runs += [b.with_(shrink=sk) for sk in (0.35, 0.7)] + small_magic
         runs += [b.with_(d_dx=r, shrink=0.7) for r in (4.0, 6.0, 12.0)]
     if scene.name == "bed":
         runs += [b.with_(shrink=0.7)]
@@ -163,14 +174,14 @@ def assign_errors(records: list[Record], scenes: dict[str, Scene], references: d
     """Error of every stable record against its scene's reference record (same ranks preferred) and against
     the scene's correlation."""
     for name, scene in scenes.items():
-        ref_s = references[name].as_dict()
-        refs = [r for r in records if r["scene"] == name and r["settings"] == ref_s and r["stable"]]
+        ref_s = references[name]
+        refs = [r for r in records if r["scene"] == name and Settings.same(r["settings"], ref_s) and r["stable"]]
         corr = scene.correlation()
         for r in records:
             if r["scene"] != name:
                 continue
             r["reference"] = references[name].label(scene.baseline)
-            r["is_reference"] = r["settings"] == ref_s  # its error is 0 by construction, not a measurement
+            r["is_reference"] = Settings.same(r["settings"], ref_s)  # its error is 0 by construction, not a measurement
             if r["stable"] and refs:
                 r["error"] = scene.error(r["observables"], refs[0]["observables"])
             if r["stable"] and corr is not None:
@@ -185,7 +196,7 @@ def run_map(scenes: dict[str, Scene], plans: dict[str, list[Settings]], referenc
     """Run every planned record not yet in the store (``jobs`` serial runs at a time; the references on
     ``reference_ranks`` ranks, one at a time), saving the store after each record."""
     records = [] if force else load(store)
-    done = {json.dumps([r["scene"], r["settings"]], sort_keys=True) for r in records}
+    done = {json.dumps([r["scene"], Settings.from_dict(r["settings"]).as_dict()], sort_keys=True) for r in records}
     todo: list[tuple[Scene, Settings, int]] = []
     for name, plan in plans.items():
         for s in plan:

@@ -196,6 +196,7 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     from dataclasses import replace
 
     from lbmdem.accuracy import planner, sweep
+    from lbmdem.accuracy.settings import Settings
 
     records = sweep.load(Path(args.accuracy_map))
     scene = planner.PLAN_SCENES[kind]
@@ -205,11 +206,12 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     d_dx = min(levels, key=lambda v: abs(v - grain_d / fl.dx))
     plan = planner.choose(records, scene, target, d_dx=d_dx)
     s = plan.settings
-    changes: dict[str, Any] = {"mach": s.mach, "collision": s.collision, "geometry_tolerance": s.geometry_tolerance}
+    changes: dict[str, Any] = {"mach": s.mach, "collision": s.collision, "magic": s.magic,
+                               "geometry_tolerance": s.geometry_tolerance}
     # the stability knobs (LES, bulk viscosity) carry over only when the deck runs at a tau the map measured:
     # below it (water grains: tau ~ 0.501) the stability map stops without LES, so the scale's values stay
     tau_deck = s.tau(fl.nu, fl.dx, s.dt_lbm(fl.dx, fl.u_max))
-    taus = [float(r["tau"]) for r in records if r["scene"] in scene and r["settings"] == s.as_dict()]
+    taus = [float(r["tau"]) for r in records if r["scene"] in scene and Settings.same(r["settings"], s)]
     near = bool(taus) and tau_deck >= min(taus) - 0.01
     if near:
         changes["smagorinsky"] = s.cs

@@ -430,6 +430,8 @@ class FluidSpec:
     precision: str = "double"
     # fix lbm/fluid collision: "trt" (the fix's default, Lambda 3/16) or "bgk"
     collision: str = "trt"
+    # TRT magic parameter of fix lbm/fluid (Ginzburg et al. 2008; the fix's default 3/16)
+    magic: float = 3.0 / 16.0
     # lbm/couple geometry_tolerance (dx): bodies keep their solid nodes and links until they move this far
     # (docs/coupling.md, "Geometry cache"); None = the fix's default (0.1), 0 = rebuild every body every step
     geometry_tolerance: float | None = None
@@ -461,6 +463,8 @@ class FluidSpec:
             parts.append(f"precision {self.precision}")
         if self.collision != "trt":
             parts.append(f"collision {self.collision}")
+        elif self.magic != 3.0 / 16.0:
+            parts.append(f"magic {self.magic:g}")
         if self.vtk_every:
             parts.append(f"vtk {self.vtk_every} post/fluid")
         if self.profile_every:
