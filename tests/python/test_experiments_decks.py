@@ -151,6 +151,21 @@ def test_cli_writes_decks(tmp_path, repo):
         ns.func(ns)
     ns = p.parse_args(["settling", "--grains", "1", "--out", str(tmp_path / "st"), "--library", str(tmp_path / "lib")])
     assert ns.func(ns) == 0 and len(list((tmp_path / "st").rglob("in.settling"))) == 5
+    # --collision / --magic reach fix lbm/fluid; the default writes neither; --magic needs TRT
+    assert "collision" not in (tmp_path / "fl" / "S0.05_sk0.7" / "in.flume").read_text()
+    ns = p.parse_args(["settling", "--grains", "1", "--study", "sk", "--out", str(tmp_path / "stb"), "--library",
+                       str(tmp_path / "lib"), "--collision", "bgk"])
+    assert ns.func(ns) == 0
+    assert all("collision bgk" in f.read_text() for f in (tmp_path / "stb").rglob("in.settling"))
+    ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "flm"), "--library", str(tmp_path / "lib"),
+                       "--magic", "0.01"])
+    assert ns.func(ns) == 0 and "magic 0.01" in (tmp_path / "flm" / "S0.05_sk0.7" / "in.flume").read_text()
+    ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "flx"), "--library", str(tmp_path / "lib"),
+                       "--collision", "bgk", "--magic", "0.01"])
+    with pytest.raises(SystemExit, match="--magic applies to --collision trt only"):
+        ns.func(ns)
+    with pytest.raises(SystemExit):
+        p.parse_args(["flume", "--magic", "0"])
 
 
 def test_decks_read_templates_from_the_library_folder(tmp_path):

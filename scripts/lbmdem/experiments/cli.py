@@ -167,7 +167,7 @@ def _settling_decks(args: argparse.Namespace) -> list[Any]:
                 fl = _planned(args, "settling",
                               FluidSpec(dx=dx, shrink=sk, u_max=p["u_max"], bulk_tau=_bulk_tau(args, p),
                                         mass_conserving=p.get("mass_conserving", False),
-                                        precision=_precision(args)), float(e.template.d_o))
+                                        precision=_precision(args), **_collision(args)), float(e.template.d_o))
                 decks.append(settling_deck(folder, e, fl, box=p["box"], release_height=p["release_height"],
                                            sim_time=p["sim_time"], seed=args.seed))
     print(f"wrote {len(decks)} settling decks under {out}")
@@ -300,7 +300,7 @@ def _flume_decks(args: argparse.Namespace) -> list[Any]:
         fl = FluidSpec(dx=p["dx"], shrink=0.0 if args.spheres else sk, u_max=flume_u_max(p, S), mach=p["mach"],
                        smagorinsky=p["cs"], interpolation=args.interpolation or p.get("interpolation", "bouzidi"),
                        bulk_tau=_bulk_tau(args, p), mass_conserving=p.get("mass_conserving", False),
-                       precision=_precision(args, p))
+                       precision=_precision(args, p), **_collision(args))
         fl = _planned(args, "flume", fl, p["sphere_diameter"] if args.spheres else MEAN_D_O)
         folder = out / f"S{S:g}_sk{fl.shrink:g}"
         decks.append(flume_deck(folder, lib or [], fl, S, n_grains=n, L=p["L"], W=p["W"], H=p["H"],
@@ -539,6 +539,31 @@ def _common(p: argparse.ArgumentParser, scale: bool = True) -> None:
     p.add_argument("--damping", type=float, help="contact damping (kg/s), default the paper's 0.03 (sensitivity runs)")
 
 
+def _collision_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--collision", choices=("trt", "bgk"),
+                   help="fix lbm/fluid collision (default trt); at the grains' Reynolds number BGK's odd rate settles "
+                        "a sphere 17 %% below Brown & Lawler where TRT's 3/16 gives 27 %% (docs/accuracy_map.md, "
+                        "sphere_water)")
+    p.add_argument("--magic", type=_positive_float,
+                   help="TRT magic parameter of fix lbm/fluid (default 3/16; small values give the odd moments "
+                        "BGK's rate)")
+
+
+def _collision(args: argparse.Namespace) -> dict[str, Any]:
+    """FluidSpec fields of --collision / --magic (absent from the pipelines' namespaces: the defaults)."""
+    collision, magic = getattr(args, "collision", None) or "trt", getattr(args, "magic", None)
+    if magic is not None and collision != "trt":
+        sys.exit("--magic applies to --collision trt only")
+    return {"collision": collision, "magic": 3.0 / 16.0 if magic is None else magic}
+
+
+def _positive_float(text: str) -> float:
+    v = float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return v
+
+
 def _target_error(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target-error", type=float,
                    help="take the fluid knobs (Mach, LES, bulk viscosity, precision, link rule, geometry tolerance) "
@@ -579,6 +604,7 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--precision", choices=("double", "single"),
                    help="population storage of fix lbm/fluid (default double; single: 1.7-2.2x faster, settling "
                         "and drag equal to 1e-5, docs/lbm_core.md \"Precision\")")
+    _collision_options(p)
     _target_error(p)
     p.set_defaults(func=cmd_settling)
 
@@ -614,6 +640,7 @@ def _add_subcommands(top: argparse.ArgumentParser) -> None:
     p.add_argument("--precision", choices=("double", "single"),
                    help="population storage of fix lbm/fluid (default single for the flume: bed shear stress "
                         "equal to double to 2e-5, the coupled step 1.2x faster; docs/accuracy_map.md)")
+    _collision_options(p)
     _target_error(p)
     p.set_defaults(func=cmd_flume)
 
