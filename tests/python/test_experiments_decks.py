@@ -166,6 +166,10 @@ def test_cli_writes_decks(tmp_path, repo):
         ns.func(ns)
     with pytest.raises(SystemExit):
         p.parse_args(["flume", "--magic", "0"])
+    # an explicit --collision wins over --target-error's map
+    ns = p.parse_args(["flume", "--grains", "6", "--out", str(tmp_path / "flt"), "--library", str(tmp_path / "lib"),
+                       "--collision", "bgk", "--target-error", "0.05"])
+    assert ns.func(ns) == 0 and "collision bgk" in (tmp_path / "flt" / "S0.05_sk0.7" / "in.flume").read_text()
 
 
 def test_decks_read_templates_from_the_library_folder(tmp_path):

@@ -188,8 +188,8 @@ def _precision(args: argparse.Namespace, p: dict | None = None) -> str:
 
 def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> Any:
     """With --target-error: the fluid knobs of the cheapest setting of the cost/accuracy map that meets it at
-    this deck's resolution (lbmdem plan; docs/accuracy_map.md). Explicit --precision, --bulk-tau and
-    --interpolation win over the map; dx and Sk stay the experiment's."""
+    this deck's resolution (lbmdem plan; docs/accuracy_map.md). Explicit --precision, --bulk-tau,
+    --interpolation, --collision and --magic win over the map; dx and Sk stay the experiment's."""
     target = getattr(args, "target_error", None)
     if target is None:
         return fl
@@ -206,8 +206,9 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     d_dx = min(levels, key=lambda v: abs(v - grain_d / fl.dx))
     plan = planner.choose(records, scene, target, d_dx=d_dx)
     s = plan.settings
-    changes: dict[str, Any] = {"mach": s.mach, "collision": s.collision, "magic": s.magic,
-                               "geometry_tolerance": s.geometry_tolerance}
+    changes: dict[str, Any] = {"mach": s.mach, "geometry_tolerance": s.geometry_tolerance}
+    if getattr(args, "collision", None) is None and getattr(args, "magic", None) is None:
+        changes.update(collision=s.collision, magic=s.magic)
     # the stability knobs (LES, bulk viscosity) carry over only when the deck runs at a tau the map measured:
     # below it (water grains: tau ~ 0.501) the stability map stops without LES, so the scale's values stay
     tau_deck = s.tau(fl.nu, fl.dx, s.dt_lbm(fl.dx, fl.u_max))
