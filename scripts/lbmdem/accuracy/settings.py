@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from lbmdem.experiments.decks import TRT_MAGIC
+
 CS_LATTICE = 1.0 / math.sqrt(3.0)  # lattice speed of sound, D3Q19 (Krueger et al. 2017, eq. 3.60)
 
 
@@ -18,7 +20,7 @@ class Settings:
     mach: float = 0.1  # lattice velocity of the scene's u_max over cs (sets dt_lbm)
     precision: str = "double"  # fix lbm/fluid precision
     collision: str = "trt"  # fix lbm/fluid collision
-    magic: float = 3.0 / 16.0  # TRT magic parameter (Ginzburg et al. 2008; 3/16: bounce-back exact for Poiseuille)
+    magic: float = TRT_MAGIC  # TRT magic parameter (decks.TRT_MAGIC: fix lbm/fluid's default 3/16)
     cs: float = 0.1  # Smagorinsky constant, 0 = no LES
     bulk_tau: float = 1.0  # bulk relaxation time (lattice units), 0 = the collision's own bulk viscosity
     shrink: float = 0.0  # Sk of fix lbm/couple (fluid-only shrink, paper eq. 2)
@@ -60,7 +62,7 @@ class Settings:
         parts = []
         if self.collision != "trt":
             parts.append(f"collision {self.collision}")
-        elif self.magic != 3.0 / 16.0:
+        elif self.magic != TRT_MAGIC:
             parts.append(f"magic {self.magic:g}")
         if self.cs > 0:
             parts.append(f"Cs {self.cs:g}")

@@ -39,7 +39,7 @@ def full_plan(scene: Scene) -> list[Settings]:
     if scene.name == "grain_long":  # the resolution ladder and Sk only (16x the grain scene's cost at d/dx 12)
         return _unique(runs + [b.with_(shrink=sk) for sk in (0.35, 0.7)] + [b.with_(d_dx=6.0, shrink=0.7)]
                        + small_magic + [scene.reference])
-    if scene.name == "sphere_water":  # d/dx 16 costs ~20 core-minutes: the knobs at d/dx 8, Sk and Mach at 12
+    if scene.name == "sphere_water":  # d/dx 16 costs ~24 core-minutes: the knobs at d/dx 8, a few at 12
         runs += [b.with_(mach=m) for m in (0.05, 0.2)] + [b.with_(precision="single")]
         runs += [b.with_(collision="bgk"), b.with_(interpolation="simple"), b.with_(cs=0.0), b.with_(cs=0.17),
                  b.with_(bulk_tau=0.0), b.with_(geometry_tolerance=0.0), b.with_(mass_conserving=False)]

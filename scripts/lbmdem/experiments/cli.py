@@ -555,7 +555,9 @@ def _collision(args: argparse.Namespace) -> dict[str, Any]:
     collision, magic = getattr(args, "collision", None) or "trt", getattr(args, "magic", None)
     if magic is not None and collision != "trt":
         sys.exit("--magic applies to --collision trt only")
-    return {"collision": collision, "magic": 3.0 / 16.0 if magic is None else magic}
+    from lbmdem.experiments.decks import TRT_MAGIC
+
+    return {"collision": collision, "magic": TRT_MAGIC if magic is None else magic}
 
 
 def _positive_float(text: str) -> float:

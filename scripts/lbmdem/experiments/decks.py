@@ -407,6 +407,11 @@ write_dump all custom post/final.dump {final_cols}
     return d
 
 
+# fix lbm/fluid's default TRT magic parameter (Ginzburg et al. 2008: bounce-back exact for Poiseuille); decks
+# write `magic` only when it differs
+TRT_MAGIC = 3.0 / 16.0
+
+
 @dataclass
 class FluidSpec:
     """Keywords of ``fix lbm/fluid`` and ``fix lbm/couple`` (see docs/fix_lbm_fluid.md, docs/coupling.md)."""
@@ -430,8 +435,8 @@ class FluidSpec:
     precision: str = "double"
     # fix lbm/fluid collision: "trt" (the fix's default, Lambda 3/16) or "bgk"
     collision: str = "trt"
-    # TRT magic parameter of fix lbm/fluid (Ginzburg et al. 2008; the fix's default 3/16)
-    magic: float = 3.0 / 16.0
+    # TRT magic parameter of fix lbm/fluid (TRT_MAGIC = the fix's default)
+    magic: float = TRT_MAGIC
     # lbm/couple geometry_tolerance (dx): bodies keep their solid nodes and links until they move this far
     # (docs/coupling.md, "Geometry cache"); None = the fix's default (0.1), 0 = rebuild every body every step
     geometry_tolerance: float | None = None
@@ -463,7 +468,7 @@ class FluidSpec:
             parts.append(f"precision {self.precision}")
         if self.collision != "trt":
             parts.append(f"collision {self.collision}")
-        elif self.magic != 3.0 / 16.0:
+        elif self.magic != TRT_MAGIC:
             parts.append(f"magic {self.magic:g}")
         if self.vtk_every:
             parts.append(f"vtk {self.vtk_every} post/fluid")
