@@ -191,6 +191,66 @@ def test_planner_over_several_scenes_takes_the_worst_error_and_cost() -> None:
     assert {r["settings"]["d_dx"] for r in planner.candidates(records, ("a", "b"))} == {6, 8}
 
 
+def test_settling_plans_read_the_sphere_nearest_in_reynolds_number() -> None:
+    """Nearest in log Re among the map's settling spheres (Re 2, 10, 30 and ~1820 in water); the defaults of a
+    settling plan (d 4 mm, u_max 0.45 m/s, water: Re 1800) read the sphere in water."""
+    re = planner.map_settling_reynolds()
+    assert set(re) == set(planner.SETTLING_SCENES)
+    assert re["sphere_re2"] == 2 and re["sphere_re30"] == 30 and 1700 < re["sphere_water"] < 1900
+    assert planner.settling_scene(5.0, re) == "sphere_re10"  # log 2 = 0.69 < log 2.5 = 0.92
+    assert planner.settling_scene(0.1, re) == "sphere_re2"
+    assert planner.settling_scene(200.0, re) == "sphere_re30"  # log 6.7 = 1.9 < log 9.1 = 2.2
+    assert planner.settling_scene(300.0, re) == "sphere_water"
+    assert planner.plan_scenes("settling", planner.reynolds(0.45, 4e-3, 1e-6)) == ("sphere_water",)
+    assert planner.plan_scenes("flume") == ("bed",)
+    with pytest.raises(ValueError):
+        planner.settling_scene(0.0, re)
+    with pytest.raises(ValueError):
+        planner.plan_scenes("settling")
+
+
+def test_the_sphere_in_water_is_judged_against_its_correlation() -> None:
+    """sphere_water's finest runs are not converged (CORRELATION_ERROR_SCENES): its candidates carry |error
+    against Brown & Lawler| as their error, the reference run included; the other scenes keep the reference."""
+    def rec(label: dict, err: float, corr: float, cost: float, ref: bool = False) -> dict:
+        return {"scene": "sphere_water", "settings": Settings(**{"d_dx": 8, "mach": 0.1, "cs": 0.1, "bulk_tau": 1.0, **label}).as_dict(),
+                "stable": True, "error": err, "error_vs_correlation": corr, "is_reference": ref, "label": str(label),
+                "cost": {"core_s_per_sim_s": cost, "ns_per_node_step": 20.0}}
+    records = [rec({}, 0.09, -0.33, 250.0), rec({"collision": "bgk"}, 0.02, -0.26, 256.0),
+               rec({"magic": 0.01}, 0.005, -0.28, 236.0), rec({"d_dx": 16}, 0.0, -0.27, 4800.0, ref=True)]
+    cands = planner.candidates(records, "sphere_water")
+    assert sorted(round(r["error"], 6) for r in cands) == [0.26, 0.27, 0.28, 0.33]
+    p = planner.choose(records, ("sphere_water",), 0.3)
+    assert p.meets_target and p.settings.magic == 0.01  # the cheapest within 30 % of the correlation
+    p = planner.choose(records, ("sphere_water",), 0.02)
+    assert not p.meets_target and p.settings.collision == "bgk" and p.record["error_basis"] == "correlation"
+    # against the reference the magic run (0.5 %) would have met 2 %: another scene name keeps that rule
+    assert planner.choose([{**r, "scene": "sphere_re30"} for r in records], "sphere_re30", 0.02).settings.magic == 0.01
+
+
+def test_plan_cli_picks_the_scene_by_reynolds_number(tmp_path: Path) -> None:
+    store = tmp_path / "map.json"
+    meta = {"cpu": "hand-made", "isa": "none"}
+    recs = [{**_rec("sphere_re10", 6, 0.2, 0.01, 5.0), "tau": 0.6, **meta},
+            {**_rec("sphere_water", 12, 0.1, 0.0, 900.0), "tau": 0.5011, "error_vs_correlation": -0.17, **meta}]
+    sweep.save(store, recs, {})
+    env = {"PYTHONPATH": str(REPO / "scripts"), "PATH": "/usr/bin:/bin"}
+
+    def plan(*extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "lbmdem", "plan", "--scene", "settling", "--target-error", "0.02",
+                               "--map", str(store), *extra], capture_output=True, text=True, env=env)
+    water = plan()
+    assert water.returncode == 3, water.stderr  # 17 % from Brown & Lawler: cannot meet 2 %
+    assert "nearest in Re is sphere_water" in water.stdout and "expected error 17.00 %" in water.stdout
+    viscous = plan("--reynolds", "12")
+    assert viscous.returncode == 0 and "nearest in Re is sphere_re10" in viscous.stdout
+    assert "expected error 1.00 %" in viscous.stdout
+    chosen = plan("--map-scenes", "sphere_re10")
+    assert chosen.returncode == 0 and "scene(s) sphere_re10" in chosen.stdout
+    bad = plan("--map-scenes", "sphere_re7")
+    assert bad.returncode != 0 and "unknown scene(s) sphere_re7" in bad.stderr
+
+
 def test_plan_prints_fix_lines_that_liggghts_accepts(quick_map, liggghts_lbm: Path, tmp_path: Path) -> None:
     tmp, _ = quick_map
     p = subprocess.run([sys.executable, "-m", "lbmdem", "plan", "--scene", "flume", "--target-error", "0.5",
@@ -294,21 +354,46 @@ def test_experiment_decks_take_their_knobs_from_the_map(quick_map, tmp_path: Pat
     assert ("precision single" in text) == (p.settings.precision == "single")
 
 
-def test_settling_decks_keep_les_when_the_map_measured_at_a_higher_tau(tmp_path: Path) -> None:
-    """The sphere scenes settle at tau 0.6; water grains at dx 0.5 mm run at tau ~0.5008, where the stability
-    map stops without LES: a map setting without LES must not remove the scale's Cs 0.1 and bulk_tau 1, while
-    its Mach number is taken."""
+def _one_grain_library(tmp_path: Path) -> Path:
     lib = tmp_path / "lib"
     lib.mkdir()
     name = "IN-coarse-anm-00005"
     (lib / f"{name}.multisphere").write_text((REPO / "multisphere_templates" / f"{name}.multisphere").read_text())
     rows = (REPO / "multisphere_templates" / "metadata.csv").read_text().splitlines()
     (lib / "metadata.csv").write_text("\n".join([rows[0]] + [r for r in rows[1:] if name in r]) + "\n")
+    return lib
+
+
+def test_settling_decks_take_no_knobs_from_map_runs_at_another_sk(tmp_path: Path) -> None:
+    """The quick settling deck (water, Re ~2e3) plans with the sphere in water; its most accurate run there is at
+    Sk 0.7 with BGK, but the deck keeps its own Sk, so the knobs come from the Sk 0 runs (Mach 0.2, TRT)."""
+    lib = _one_grain_library(tmp_path)
+    base = {"stable": True, "error": 0.0, "is_reference": False, "tau": 0.5011,
+            "cost": {"core_s_per_sim_s": 10.0, "ns_per_node_step": 20.0}}
+    recs = [{**base, "scene": "sphere_water", "label": "shrink=0.7 collision=bgk", "error_vs_correlation": -0.01,
+             "settings": Settings(d_dx=8, mach=0.1, cs=0.1, bulk_tau=1.0, shrink=0.7, collision="bgk").as_dict()},
+            {**base, "scene": "sphere_water", "label": "mach=0.2", "error_vs_correlation": -0.05,
+             "settings": Settings(d_dx=8, mach=0.2, cs=0.1, bulk_tau=1.0).as_dict()}]
+    store = tmp_path / "map.json"
+    sweep.save(store, recs, {})
+    rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",
+                      "--library", str(lib), "--out", str(tmp_path / "decks"), "--target-error", "0.1",
+                      "--accuracy-map", str(store)])
+    assert rc == 0
+    text = next((tmp_path / "decks").rglob("in.settling")).read_text()
+    assert "ma 0.2" in text and "collision bgk" not in text and "shrink 0 " in text
+
+
+def test_settling_decks_keep_les_when_the_map_measured_at_a_higher_tau(tmp_path: Path) -> None:
+    """The sphere scenes settle at tau 0.6; water grains at dx 0.5 mm run at tau ~0.5008, where the stability
+    map stops without LES: a map setting without LES must not remove the scale's Cs 0.1 and bulk_tau 1, while
+    its Mach number is taken."""
+    lib = _one_grain_library(tmp_path)
     recs = []
-    for sc in planner.PLAN_SCENES["settling"]:
+    for sc in planner.SETTLING_SCENES:
         r = _rec(sc, 8, 0.2, 0.01, 30.0)
         r["settings"] = Settings(d_dx=8, mach=0.2, cs=0.0, bulk_tau=0.0).as_dict()
-        recs.append({**r, "tau": 0.6})
+        recs.append({**r, "tau": 0.6, "error_vs_correlation": -0.01})
     store = tmp_path / "map.json"
     sweep.save(store, recs, {})
     rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",

@@ -99,7 +99,9 @@ def run_claim(library: Path, exe: Path, workdir: Path, store: Path, n_cal: int =
     with ThreadPoolExecutor(max_workers=max(jobs, 1)) as pool:
         coarse = dict(zip([(g, sk) for g in names for sk in sk_ladder],
                           pool.map(lambda k: get(k[0], dx0, k[1], 1), [(g, sk) for g in names for sk in sk_ladder])))
-    fine = {g: get(g, dx0 / refine, 0.0, ranks_fine) for g in names}
+    # the test grains' references first: a check stopped part-way (a timeout, the end of a session) has then
+    # the runs that judge the test grains, and a rerun reuses every stored one
+    fine = {g: get(g, dx0 / refine, 0.0, ranks_fine) for g in test + cal}
 
     def u(r: dict[str, Any]) -> float:
         return float(r["observables"]["u_terminal"]) if r["stable"] else float("nan")

@@ -172,10 +172,21 @@ def cmd_plan(args: argparse.Namespace) -> int:
     records = sweep.load(Path(args.map))
     if not records:
         raise SystemExit(f"{args.map}: no map records; run `lbmdem accuracy map` first")
-    names = planner.PLAN_SCENES[args.scene]
     scenes = all_scenes(Path(args.library))
-    diameter = args.diameter or scenes[names[0]].diameter
     u_max = args.u_max or planner.DEFAULT_U_MAX[args.scene]
+    re = None
+    if args.map_scenes:
+        unknown = [n for n in args.map_scenes if n not in scenes]
+        if unknown:
+            raise SystemExit(f"--map-scenes: unknown scene(s) {', '.join(unknown)} (the map's: {', '.join(scenes)})")
+        names = tuple(args.map_scenes)
+    elif args.scene == "settling":
+        d_user = args.diameter or scenes[planner.SETTLING_SCENES[0]].diameter
+        re = args.reynolds or planner.reynolds(u_max, d_user, args.nu)
+        names = planner.plan_scenes("settling", re, {n: float(scenes[n].re) for n in planner.SETTLING_SCENES})
+    else:
+        names = planner.plan_scenes(args.scene)
+    diameter = args.diameter or scenes[names[0]].diameter
     box = args.box
     if box is not None and args.sim_time is None:
         raise SystemExit("--box needs --sim-time (the simulated time of your run)")
@@ -183,12 +194,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
                        box, args.sim_time)
     r = p.record
     verdict = "meets" if p.meets_target else "CANNOT meet"
+    if re is not None:
+        print(f"# settling at Re {re:.3g} ({'--reynolds' if args.reynolds else 'u_max d / nu'}): the map's sphere "
+              f"scene nearest in Re is {names[0]} (Re {scenes[names[0]].re:.3g}; the others: "
+              + ", ".join(f"{n} Re {scenes[n].re:.3g}" for n in planner.SETTLING_SCENES if n != names[0])
+              + "; --map-scenes chooses)")
     print(f"# map {args.map} ({r['cpu']}, {r['isa']}), scene(s) {', '.join(names)}:")
     for n in names:
         print(f"#   {n}: {scenes[n].description}")
     per = r.get("errors", {names[0]: r["error"]})
+    basis = ("the correlation (the scene's finest runs are not converged)" if r.get("error_basis") == "correlation"
+             else "the reference")
     print(f"# {verdict} the target error {100 * args.target_error:g} %: expected error {100 * r['error']:.2f} % "
-          f"against the reference ({', '.join(f'{n} {100 * e:.2f} %' for n, e in per.items())}); settings: {r['label']}")
+          f"against {basis} ({', '.join(f'{n} {100 * e:.2f} %' for n, e in per.items())}); settings: {r['label']}")
     print(f"# measured cost {r['cost']['core_s_per_sim_s']:.4g} core-s per simulated second of the map scene "
           f"({r['cost']['ns_per_node_step']:.0f} core-ns per node and LBM step)")
     if p.user_core_hours is not None:
@@ -301,6 +319,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.add_argument("--u-max", type=float, help="largest fluid speed of your run [m/s] (default: the experiments' "
                                                   "0.45 for settling, 0.5 for the flume)")
     plan.add_argument("--nu", type=float, default=1e-6, help="kinematic viscosity of your fluid [m^2/s]")
+    plan.add_argument("--reynolds", type=float,
+                      help="settling: your particle Reynolds number (default u_max d / nu); the plan reads the map's "
+                           "sphere scene nearest to it")
+    plan.add_argument("--map-scenes", nargs="+", metavar="SCENE",
+                      help="the map scenes the setting must meet (all of them), instead of the kind's")
     plan.add_argument("--d-dx", type=float, help="only settings at this resolution (grain diameter / dx)")
     plan.add_argument("--map", default=str(DEFAULT_STORE))
     plan.add_argument("--library", default=str(DEFAULT_LIBRARY))

@@ -5,18 +5,66 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from lbmdem.accuracy.settings import Settings
 from lbmdem.experiments.scales import params
 
 Record = dict[str, Any]
 
-# the map scenes that stand for each kind of run the planner is asked about: a setting must meet the target
-# in all of them. Settling: the three spheres (Re 2-30); the grain scene's velocity oscillates with the
-# grain's wobble (period ~0.18 s, +-8 %), longer than its run resolves (docs/accuracy_map.md, "Limits").
-PLAN_SCENES: dict[str, tuple[str, ...]] = {"settling": ("sphere_re2", "sphere_re10", "sphere_re30"),
-                                           "flume": ("bed",)}
+# The map scenes that stand for each kind of run the planner is asked about. Settling: the map's sphere
+# scenes, one per particle Reynolds number (Schiller-Naumann Re 2, 10, 30 in viscous fluids; Brown & Lawler
+# Re ~1800 in water, the grains' regime); a plan reads the one nearest in log Re to the user's run
+# (settling_scene), because the errors change with Re (d/dx 8: 2.5 % at Re 30, 8.8 % in water;
+# docs/accuracy_map.md). The grain scene's velocity oscillates with the grain's wobble (period ~0.18 s,
+# +-8 %), longer than its run resolves ("Limits"), so it is not a plan scene. Flume: the resting bed.
+SETTLING_SCENES: tuple[str, ...] = ("sphere_re2", "sphere_re10", "sphere_re30", "sphere_water")
+# Scenes whose plan error is against their correlation, not their finest run: the sphere in water's finest runs
+# are not converged (TRT levels off at -27 %, BGK at -17 % of Brown & Lawler 2003 at d/dx 12-16, 14 % apart;
+# docs/accuracy_map.md, "A heavy sphere at the grains' Reynolds number"), so agreeing with its d/dx 16 run says
+# little; the correlation is the experiments' fit (a few per cent scatter).
+CORRELATION_ERROR_SCENES: tuple[str, ...] = ("sphere_water",)
+FLUME_SCENES: tuple[str, ...] = ("bed",)
+
+
+def reynolds(u_max: float, diameter: float, nu: float) -> float:
+    """The particle Reynolds number u d / nu a settling plan is matched by (u_max bounds the settling speed)."""
+    return u_max * diameter / nu
+
+
+def settling_scene(re: float, scene_re: Mapping[str, float]) -> str:
+    """The settling scene (name -> its Reynolds number) nearest to ``re`` in log Re."""
+    if not scene_re:
+        raise LookupError("no settling scene to plan with")
+    if not re > 0:
+        raise ValueError(f"the Reynolds number must be > 0 (got {re:g})")
+    return min(scene_re, key=lambda n: (abs(math.log(scene_re[n] / re)), n))
+
+
+def plan_scenes(kind: str, re: float | None = None, scene_re: Mapping[str, float] | None = None) -> tuple[str, ...]:
+    """The map scenes a plan for ``kind`` (settling, flume) must meet; settling needs the run's Re and the
+    settling scenes' (``scene_re``, default: the map's, from scenes.all_scenes)."""
+    if kind == "flume":
+        return FLUME_SCENES
+    if kind != "settling":
+        raise ValueError(f"unknown plan kind {kind!r} (settling, flume)")
+    if re is None:
+        raise ValueError("a settling plan needs the run's Reynolds number")
+    if scene_re is None:
+        scene_re = map_settling_reynolds()
+    return (settling_scene(re, scene_re),)
+
+
+def map_settling_reynolds() -> dict[str, float]:
+    """Each settling sphere scene of the map and its Reynolds number at the terminal velocity."""
+    from pathlib import Path
+
+    from lbmdem.accuracy.scenes import all_scenes
+
+    scenes = all_scenes(Path("."))  # the sphere scenes need no template library
+    return {n: float(scenes[n].re) for n in SETTLING_SCENES}
+
+
 # u_max [m/s] of the printed lines unless the user gives one: the experiments' (scales.py)
 DEFAULT_U_MAX = {k: float(params("paper", k)["u_max"]) for k in ("settling", "flume")}
 
@@ -34,12 +82,19 @@ class Plan:
 
 def candidates(records: Sequence[Record], scene: str | Sequence[str], d_dx: float | None = None) -> list[Record]:
     """Stable measured records of a scene (at one resolution if given); the reference run is left out, its
-    error against itself says nothing. For several scenes: one combined record per setting measured in all of
+    error against itself says nothing (scenes judged against their correlation, CORRELATION_ERROR_SCENES, keep
+    it, with that error as ``error``). For several scenes: one combined record per setting measured in all of
     them, with the largest error and the largest cost of its runs (``errors``: per scene)."""
     if not isinstance(scene, str):
         return _combined(records, tuple(scene), d_dx)
-    out = [r for r in records if r["scene"] == scene and r["stable"] and r.get("error") is not None
-           and not r.get("is_reference", False)]
+    if scene in CORRELATION_ERROR_SCENES:
+        # |error against the correlation| as the record's error; the reference run is a candidate too
+        out = [{**r, "error": abs(float(r["error_vs_correlation"])), "error_vs_reference": r.get("error"),
+                "error_basis": "correlation"}
+               for r in records if r["scene"] == scene and r["stable"] and r.get("error_vs_correlation") is not None]
+    else:
+        out = [r for r in records if r["scene"] == scene and r["stable"] and r.get("error") is not None
+               and not r.get("is_reference", False)]
     if d_dx is not None:
         out = [r for r in out if abs(r["settings"]["d_dx"] - d_dx) < 1e-9]
     return out

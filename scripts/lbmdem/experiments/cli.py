@@ -188,8 +188,9 @@ def _precision(args: argparse.Namespace, p: dict | None = None) -> str:
 
 def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> Any:
     """With --target-error: the fluid knobs of the cheapest setting of the cost/accuracy map that meets it at
-    this deck's resolution (lbmdem plan; docs/accuracy_map.md). Explicit --precision, --bulk-tau,
-    --interpolation, --collision and --magic win over the map; dx and Sk stay the experiment's."""
+    this deck's resolution (lbmdem plan; docs/accuracy_map.md): for settling the map's sphere scene nearest the
+    deck's Reynolds number, for the flume the resting bed. Explicit --precision, --bulk-tau, --interpolation,
+    --collision and --magic win over the map; dx and Sk stay the experiment's."""
     target = getattr(args, "target_error", None)
     if target is None:
         return fl
@@ -198,8 +199,12 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     from lbmdem.accuracy import planner, sweep
     from lbmdem.accuracy.settings import Settings
 
-    records = sweep.load(Path(args.accuracy_map))
-    scene = planner.PLAN_SCENES[kind]
+    # the knobs as the map measured them at Sk 0: the deck keeps its own Sk (a record at another shrink, which
+    # the sphere-in-water scene has, would credit the deck with Sk's effect)
+    records = [r for r in sweep.load(Path(args.accuracy_map)) if Settings.from_dict(r["settings"]).shrink == 0.0]
+    # settling: the map's sphere nearest this deck's Reynolds number (u_max d / nu; planner.plan_scenes)
+    re = planner.reynolds(fl.u_max, grain_d, fl.nu) if kind == "settling" else None
+    scene = planner.plan_scenes(kind, re)
     levels = sorted({r["settings"]["d_dx"] for r in planner.candidates(records, scene)})
     if not levels:
         raise SystemExit(f"{args.accuracy_map}: no measured {' + '.join(scene)} runs; run `lbmdem accuracy map`")
@@ -223,7 +228,8 @@ def _planned(args: argparse.Namespace, kind: str, fl: Any, grain_d: float) -> An
     if getattr(args, "interpolation", None) is None:
         changes["interpolation"] = s.interpolation
     verdict = "meets" if plan.meets_target else "does NOT meet (the most accurate measured)"
-    print(f"accuracy map ({' + '.join(scene)} at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}): {plan.record['label']} "
+    at_re = f", Re {re:.3g}" if re is not None else ""
+    print(f"accuracy map ({' + '.join(scene)} at d/dx {d_dx:g}, this deck {grain_d / fl.dx:.1f}{at_re}): {plan.record['label']} "
           f"{verdict} the target {100 * target:g} %, expected error {100 * plan.expected_error():.2f} %")
     if not near:
         print(f"  this deck runs at tau {tau_deck:.4f}, below the map's tau for it ({min(taus, default=0):.4f}): "
