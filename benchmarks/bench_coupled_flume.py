@@ -157,11 +157,13 @@ def case_deck(restart: Path | None, ranks: int, fluid: bool, sk: float | None, t
     shrink sk (None: not coupled) and geometry_tolerance tol (None: the keyword left out and only the
     thermo columns of the solver before the geometry cache, for --before-exe); `warmup` then `steps`
     LBM steps of EVERY DEM steps each, thermo output every LBM step of the timed run. grid "x": the ranks
-    split the flume along x (the decks' processors line), "auto": LIGGGHTS' own choice (2 ranks: along z).
+    split the flume along x (the decks' processors line), "y" across its width, "z" across its height,
+    "auto": LIGGGHTS' own choice (2 ranks: along z).
     precision: fix lbm/fluid's population precision."""
     # the paper flume decks' neighbour skin: FLUME_SKIN x their mean grain diameter 4.01793 mm
     mats = _dem_header((0.0, L, 0.0, W, 0.0, H), "p f f", 1, Contact(), DT, FLUME_SKIN * 4.01793e-3, gravity())
-    head = ([f"processors {ranks} 1 1"] if grid == "x" else []) + [
+    split = {"x": [f"processors {ranks} 1 1"], "y": [f"processors 1 {ranks} 1"], "z": [f"processors 1 1 {ranks}"]}
+    head = split.get(grid, []) + [
         "atom_style sphere", "atom_modify map array sort 0 0", "boundary p f f",
         "newton off", "communicate single vel yes", "units si"]
     body = []
@@ -254,9 +256,10 @@ def main() -> None:
     ap.add_argument("--cache-dir", type=Path, default=REPO / "build" / "bench_cache")
     ap.add_argument("--prepare-only", action="store_true", help="prepare (or find) the cached bed and stop")
     ap.add_argument("--prep-ranks", type=int, default=2)
-    ap.add_argument("--grid", nargs="+", choices=("x", "auto"), default=["x"],
-                    help="processor grid: x = split along the flume (the decks' choice), auto = LIGGGHTS' default "
-                         "(for 2 ranks a cut across the height: the bed on one rank)")
+    ap.add_argument("--grid", nargs="+", choices=("x", "y", "z", "auto"), default=["x"],
+                    help="processor grid: x = split along the flume (the decks' choice), y = across its width, "
+                         "z = across its height, auto = LIGGGHTS' default (for 2 ranks a cut across the height: "
+                         "the bed on one rank)")
     ap.add_argument("--precision", nargs="+", choices=("double", "single"), default=["single"],
                     help="fix lbm/fluid's population precision (each with its own fluid-alone run; default "
                          "single, as the shipped flume decks)")
