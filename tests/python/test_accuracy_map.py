@@ -437,3 +437,18 @@ def test_stability_subset_in_single_precision_keeps_the_other_cases(monkeypatch,
     assert {c["case"] for c in json.loads(store.read_text())["cases"]} == {"old_case", "mach"}
     with pytest.raises(ValueError, match="known"):
         stability.select(stability.full_cases(), ["no_such_case"])
+
+
+def test_the_sphere_in_waters_pareto_front_is_by_its_correlation_error() -> None:
+    """pareto.as_planned gives the planner's error (sphere_water: |u / u_Brown-Lawler - 1|, the finest run a point
+    like the others): the front then runs to the BGK run, which against the d/dx 16 reference lies behind."""
+    def rec(label: str, err: float, corr: float, cost: float, ref: bool = False) -> dict:
+        return {"scene": "sphere_water", "label": label, "stable": True, "error": err, "error_vs_correlation": corr,
+                "is_reference": ref, "cost": {"core_s_per_sim_s": cost, "ns_per_node_step": 20.0}}
+    rs = [rec("coarse", 0.26, -0.46, 20.0), rec("baseline", 0.009, -0.33, 250.0), rec("bgk", 0.016, -0.26, 256.0),
+          rec("fine", 0.0, -0.27, 4800.0, ref=True)]
+    by_ref = [r["label"] for r in pareto.front(pareto.measured(rs, "sphere_water"))]
+    assert by_ref == ["coarse", "baseline", "fine"]
+    by_corr = [r["label"] for r in pareto.front(pareto.measured(pareto.as_planned(rs, "sphere_water"), "sphere_water"))]
+    assert by_corr == ["coarse", "baseline", "bgk"]
+    assert pareto.as_planned(rs, "sphere_re30") == rs

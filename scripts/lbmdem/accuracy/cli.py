@@ -103,7 +103,8 @@ def cmd_table(args: argparse.Namespace) -> int:
     records = sweep.load(Path(args.store))
     for name in sorted({r["scene"] for r in records}):
         rs = sorted((r for r in records if r["scene"] == name), key=lambda r: r["cost"]["core_s_per_sim_s"])
-        on_front = {id(r) for r in pareto.front(pareto.measured(rs, name))}
+        planned = pareto.as_planned(rs, name)  # the front by the planner's error (sphere_water: the correlation)
+        on_front = {id(r) for r, p in zip(rs, planned) if any(p is f for f in pareto.front(pareto.measured(planned, name)))}
         print(f"\n{name}\n")
         print("| settings (vs baseline) | tau | error vs reference | vs correlation | core-s per sim. s | "
               "ns per node-step | front |")

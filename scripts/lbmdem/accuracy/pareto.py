@@ -15,6 +15,22 @@ def measured(records: Sequence[Record], scene: str) -> list[Record]:
     return [r for r in records if r["scene"] == scene and r["stable"] and r.get("error") is not None]
 
 
+def judged_against_correlation(scene: str) -> bool:
+    from lbmdem.accuracy.planner import CORRELATION_ERROR_SCENES
+
+    return scene in CORRELATION_ERROR_SCENES
+
+
+def as_planned(records: Sequence[Record], scene: str) -> list[Record]:
+    """The records with the error the planner judges the scene by: for a scene whose finest runs are not
+    converged (planner.CORRELATION_ERROR_SCENES) |u / u_correlation - 1|, the finest run a point like the
+    others; otherwise unchanged."""
+    if not judged_against_correlation(scene):
+        return list(records)
+    return [{**r, "error": abs(float(r["error_vs_correlation"])), "is_reference": False}
+            if r["scene"] == scene and r.get("error_vs_correlation") is not None else r for r in records]
+
+
 def front(records: Sequence[Record]) -> list[Record]:
     """Pareto-optimal records: no other record is both cheaper (core-seconds per simulated second) and at
     least as accurate. Sorted by cost."""
@@ -37,6 +53,8 @@ def plot_scene(records: Sequence[Record], scene: str, title: str, out: Path) -> 
 
     import textwrap
 
+    against_correlation = judged_against_correlation(scene)
+    records = as_planned(records, scene)
     every = measured(records, scene)
     refs = [r for r in every if r.get("is_reference")]
     ok = [r for r in every if not r.get("is_reference")]
@@ -75,7 +93,8 @@ def plot_scene(records: Sequence[Record], scene: str, title: str, out: Path) -> 
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("cost [core-seconds per simulated second]")
-    ax.set_ylabel("relative error against the reference run")
+    ax.set_ylabel("relative error against the correlation" if against_correlation
+                  else "relative error against the reference run")
     ax.set_title("\n".join(textwrap.wrap(title, 95)), fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
