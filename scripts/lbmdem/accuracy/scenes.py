@@ -86,21 +86,11 @@ def viscosity_for_reynolds(re: float, d: float, density_ratio: float, g: float =
 
 
 def _thermo_table(stdout: str) -> tuple[list[str], np.ndarray]:
-    """Columns and rows of the last thermo table of a LIGGGHTS run (rows with a wrong column count skipped).
-    LIGGGHTS heads the columns of ``v_name`` and ``f_ID[i]`` with ``name`` and ``ID[i]``."""
-    header: list[str] = []
-    rows: list[list[float]] = []
-    for line in stdout.splitlines():
-        words = line.split()
-        if words[:1] == ["Step"]:
-            header, rows = words, []
-            continue
-        if header and len(words) == len(header):
-            try:
-                rows.append([float(w) for w in words])
-            except ValueError:
-                continue
-    return header, np.array(rows, dtype=float).reshape(-1, len(header) if header else 0)
+    """Columns and rows of the last thermo table of a LIGGGHTS run (thermo.last_table). LIGGGHTS heads the
+    columns of ``v_name`` and ``f_ID[i]`` with ``name`` and ``ID[i]``."""
+    from lbmdem.analysis.thermo import last_table
+
+    return last_table(stdout)
 
 
 def dem_preamble(boundary: str, box: tuple[float, float, float], d: float, dem_dt: float) -> str:

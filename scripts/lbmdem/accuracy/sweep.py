@@ -25,7 +25,6 @@ from lbmdem.accuracy.settings import Settings
 from lbmdem.machine import cpu_model, isa
 
 Record = dict[str, Any]
-NAN_RE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf)(?![A-Za-z_])", re.IGNORECASE)
 ERROR_RE = re.compile(r"^(ERROR(?: on proc \d+)?: .*?)(?: \(\S+:\d+\))?$")
 
 
@@ -102,16 +101,9 @@ def save(path: Path, records: Sequence[Record], meta: dict[str, Any]) -> None:
 
 def nan_in_thermo(stdout: str) -> bool:
     """NaN or Inf in a thermo row (a blow-up must stop the run before it reaches the output)."""
-    in_table = False
-    for line in stdout.splitlines():
-        words = line.split()
-        if words[:1] == ["Step"]:
-            in_table = True
-        elif words[:2] == ["Loop", "time"]:
-            in_table = False
-        elif in_table and words and words[0].isdigit() and NAN_RE.search(line):
-            return True
-    return False
+    from lbmdem.analysis.thermo import has_nonfinite
+
+    return has_nonfinite(stdout)
 
 
 def stop_reason(stdout: str, returncode: int) -> str:

@@ -198,30 +198,11 @@ def make_frame(timestep: int, columns: dict[str, NDArray[np.float64] | Sequence[
 
 
 def log_thermo(path: str | Path) -> dict[str, NDArray[np.float64]]:
-    """Parse the thermo tables of a LIGGGHTS log (rows of the last header's width)."""
-    cols: list[str] | None = None
-    last: list[str] = []
-    rows: list[list[float]] = []
-    with open(path, "r", encoding="utf-8", errors="replace") as fh:
-        for line in fh:
-            parts = line.split()
-            if parts and parts[0] == "Step":
-                cols = parts
-                if cols != last:
-                    rows, last = [], cols
-                continue
-            if cols is None:
-                continue
-            if line.startswith("Loop time"):
-                cols = None
-                continue
-            try:
-                vals = [float(v) for v in parts]
-            except ValueError:
-                continue
-            if len(vals) == len(cols):
-                rows.append(vals)
-    if not rows:
+    """The thermo columns of a LIGGGHTS log: the rows of its last tables that share the last header
+    (thermo.trailing_tables); {} when it has none."""
+    from lbmdem.analysis.thermo import trailing_tables
+
+    cols, rows = trailing_tables(Path(path).read_text(encoding="utf-8", errors="replace"))
+    if rows.shape[0] == 0:
         return {}
-    arr = np.array(rows)
-    return {c: arr[:, i] for i, c in enumerate(last)}
+    return {c: rows[:, i] for i, c in enumerate(cols)}

@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lbmdem.analysis.thermo import Segment, read_segments
 from lbmdem.experiments.decks import Deck
 from lbmdem.experiments.runner import latest_complete_restart, restart_files, run_logs
 
@@ -24,23 +25,6 @@ DT_LBM_RE = re.compile(r"dt_lbm = [-+0-9.eE]+ s = (\d+) DEM step")
 MACH_LIMIT_RE = re.compile(r"mach_limit\s+([0-9.eE+-]+)")
 MACH_LIMIT_DEFAULT = 0.3  # fix lbm/fluid's default (docs/fix_lbm_fluid.md)
 RECENT_ROWS = 6  # thermo rows of the last run segment that set the recent speed
-
-
-@dataclass
-class Segment:
-    """One thermo table (one ``run`` command): steps and the CPU column (wall seconds since its start)."""
-
-    columns: list[str]
-    rows: list[list[float]] = field(default_factory=list)
-    closed: bool = False  # its ``run`` ended: LIGGGHTS printed ``Loop time of`` after the last row
-
-    def column(self, name: str) -> list[float] | None:
-        """Values of a column; ``f_ID[i]`` is also found under LIGGGHTS' header name ``ID[i]``."""
-        alias = name[2:] if name.startswith("f_") else name
-        k = next((j for j, c in enumerate(self.columns) if c in (name, alias)), None)
-        if k is None:
-            return None
-        return [r[k] for r in self.rows if len(r) > k]
 
 
 @dataclass
@@ -90,32 +74,6 @@ class RunStatus:
         if self.log_age_s is not None and self.log_age_s < 900:
             return "running (or stopped within the last 15 minutes)"
         return "not running"
-
-
-def read_segments(text: str) -> list[Segment]:
-    """Thermo tables of a LIGGGHTS log: a ``Step ...`` header, then the numeric rows with as many columns,
-    until ``Loop time of``; other lines in between (warnings, mpirun's messages) are skipped."""
-    segments: list[Segment] = []
-    current: Segment | None = None
-    for line in text.splitlines():
-        words = line.split()
-        if words and words[0] == "Step":
-            current = Segment(words)
-            segments.append(current)
-            continue
-        if current is None or not words:
-            continue
-        if line.startswith("Loop time of"):
-            current.closed = True
-            current = None
-            continue
-        if len(words) != len(current.columns):
-            continue
-        try:
-            current.rows.append([float(w) for w in words])
-        except ValueError:
-            continue
-    return [s for s in segments if s.rows]
 
 
 def recent_ms_per_lbm_step(segments: list[Segment], every: int | None) -> float | None:
