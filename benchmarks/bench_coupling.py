@@ -17,6 +17,7 @@ import os
 import re
 import string
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -24,6 +25,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
+sys.path.insert(0, str(REPO / "scripts"))
+
+from lbmdem.analysis.thermo import last_table  # noqa: E402
 EVERY = 10
 
 FLUID = ("fix fl all lbm/fluid dx 0.0005 nu 1e-6 rho 1000 dt_lbm 5e-5 gravity_from grav downslope x "
@@ -59,18 +63,7 @@ def run_case(exe: str, work: Path, nbodies: int, lbm_steps: int, coupled: bool, 
         raise RuntimeError(proc.stdout[-3000:] + proc.stderr[-2000:])
     loops = [float(m) for m in re.findall(r"Loop time of ([0-9.eE+-]+)", proc.stdout)]
     out = dict(loop=loops[-1], atoms=None)
-    rows: list[list[float]] = []
-    width = 0  # columns of the last table's header; rows of another width are not thermo rows
-    for line in proc.stdout.splitlines():
-        s = line.split()
-        if s[:1] == ["Step"]:
-            width, rows = len(s), []
-            continue
-        if width and len(s) == width:
-            try:
-                rows.append([float(v) for v in s])
-            except ValueError:
-                width = 0
+    rows = last_table(proc.stdout)[1].tolist()  # the last run's rows as wide as its header
     if coupled:
         first, last = rows[0], rows[-1]
         out.update(atoms=last[1], links=last[2], fallbacks=last[3], solid=last[4], bodies=last[6],

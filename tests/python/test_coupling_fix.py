@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lbmdem.analysis.thermo import last_table
+
 pytestmark = pytest.mark.liggghts
 
 DECKS = Path(__file__).resolve().parents[1] / "decks" / "coupling"
@@ -97,23 +99,9 @@ def run(exe: Path, deck: Path, np_: int = 1, check: bool = True, timeout: float 
 
 
 def thermo(text: str) -> np.ndarray:
-    """The last run's thermo rows as wide as its header (other lines skipped: warnings, the line of freed
-    memory LIGGGHTS 3.8's error handler may print after an ERROR line)."""
-    rows, width = [], 0
-    for line in text.splitlines():
-        s = line.split()
-        if s[:1] == ["Step"]:
-            width, rows = len(s), []  # keep the last run's table only
-            continue
-        if line.startswith("Loop time"):
-            width = 0
-            continue
-        if width and len(s) == width:
-            try:
-                rows.append([float(v) for v in s])
-            except ValueError:
-                continue
-    return np.array(rows)
+    """The last run's thermo rows (lbmdem.analysis.thermo.last_table: rows as wide as the header; warnings
+    and the line of freed memory LIGGGHTS 3.8's error handler may print after an ERROR line are skipped)."""
+    return last_table(text)[1]
 
 
 def run_thermo(exe, deck, np_=1, timeout: float = 300):

@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lbmdem.analysis.thermo import read_segments
+
 pytestmark = pytest.mark.liggghts
 
 DECKS = Path(__file__).resolve().parents[1] / "decks" / "fluid"
@@ -55,24 +57,10 @@ def run(exe: Path, deck: Path, np_: int = 1, check: bool = True, timeout: float 
 
 
 def thermo(log_text: str) -> np.ndarray:
-    """Rows of the thermo table(s) (all runs) as wide as their header, as floats: anything else between
-    them is skipped, such as the line LIGGGHTS 3.8's error handler prints from freed memory one time in
-    five after an ERROR line (a 'Tip of the day' or 'Comment' of its PUBLIC build)."""
-    rows, width = [], 0
-    for line in log_text.splitlines():
-        parts = line.split()
-        if parts[:1] == ["Step"]:
-            width = len(parts)
-            continue
-        if line.startswith("Loop time"):
-            width = 0
-            continue
-        if width and len(parts) == width:
-            try:
-                rows.append([float(p) for p in parts])
-            except ValueError:
-                continue
-    return np.array(rows)
+    """Rows of the thermo tables of all runs, in order (lbmdem.analysis.thermo: rows as wide as their header;
+    anything else between them is skipped, such as the line LIGGGHTS 3.8's error handler prints from freed
+    memory one time in five after an ERROR line)."""
+    return np.array([r for seg in read_segments(log_text) for r in seg.rows])
 
 
 def read_profile(path: Path) -> dict[int, np.ndarray]:
