@@ -364,6 +364,17 @@ def _one_grain_library(tmp_path: Path) -> Path:
     return lib
 
 
+def _settling_deck_from_map(tmp_path: Path, lib: Path, recs: list[dict], target: float) -> str:
+    """The quick settling deck that `lbmdem experiments settling --target-error` writes from a map of ``recs``."""
+    store = tmp_path / "map.json"
+    sweep.save(store, recs, {})
+    rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",
+                      "--library", str(lib), "--out", str(tmp_path / "decks"), "--target-error", str(target),
+                      "--accuracy-map", str(store)])
+    assert rc == 0
+    return next((tmp_path / "decks").rglob("in.settling")).read_text()
+
+
 def test_settling_decks_take_no_knobs_from_map_runs_at_another_sk(tmp_path: Path) -> None:
     """The quick settling deck (water, Re ~2e3) plans with the sphere in water; its most accurate run there is at
     Sk 0.7 with BGK, but the deck keeps its own Sk, so the knobs come from the Sk 0 runs (Mach 0.2, TRT)."""
@@ -374,13 +385,7 @@ def test_settling_decks_take_no_knobs_from_map_runs_at_another_sk(tmp_path: Path
              "settings": Settings(d_dx=8, mach=0.1, cs=0.1, bulk_tau=1.0, shrink=0.7, collision="bgk").as_dict()},
             {**base, "scene": "sphere_water", "label": "mach=0.2", "error_vs_correlation": -0.05,
              "settings": Settings(d_dx=8, mach=0.2, cs=0.1, bulk_tau=1.0).as_dict()}]
-    store = tmp_path / "map.json"
-    sweep.save(store, recs, {})
-    rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",
-                      "--library", str(lib), "--out", str(tmp_path / "decks"), "--target-error", "0.1",
-                      "--accuracy-map", str(store)])
-    assert rc == 0
-    text = next((tmp_path / "decks").rglob("in.settling")).read_text()
+    text = _settling_deck_from_map(tmp_path, lib, recs, 0.1)
     assert "ma 0.2" in text and "collision bgk" not in text and "shrink 0 " in text
 
 
@@ -394,13 +399,7 @@ def test_settling_decks_keep_les_when_the_map_measured_at_a_higher_tau(tmp_path:
         r = _rec(sc, 8, 0.2, 0.01, 30.0)
         r["settings"] = Settings(d_dx=8, mach=0.2, cs=0.0, bulk_tau=0.0).as_dict()
         recs.append({**r, "tau": 0.6, "error_vs_correlation": -0.01})
-    store = tmp_path / "map.json"
-    sweep.save(store, recs, {})
-    rc = lbmdem_main(["experiments", "settling", "--scale", "quick", "--study", "sk", "--sk", "0", "--grains", "1",
-                      "--library", str(lib), "--out", str(tmp_path / "decks"), "--target-error", "0.02",
-                      "--accuracy-map", str(store)])
-    assert rc == 0
-    text = next((tmp_path / "decks").rglob("in.settling")).read_text()
+    text = _settling_deck_from_map(tmp_path, lib, recs, 0.02)
     assert "ma 0.2" in text and "Cs 0.1" in text and "bulk_viscosity" in text
 
 
