@@ -3,8 +3,9 @@
 
 A measurement script (prints figures; not a test). Runs the two drivers alternately (round by
 round, rank count by rank count) on the same cases and variants and prints the median MLUPS of
-the full step per (build, variant, precision, ranks). Drivers without a "precision" field in
-their BENCH lines (before single-precision storage) count as double.
+the full step per (build, variant, precision, ranks), and the ms per step by phase (kernel, walls,
+halo) of the fastest round, the least disturbed one on a noisy host. Drivers without a "precision"
+field in their BENCH lines (before single-precision storage) count as double.
 
 Usage (from the repository root; the "before" build from an older commit in its own tree):
 
@@ -44,18 +45,26 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=0.4)
     args = ap.parse_args()
     drivers = {"before": args.before, "after": args.after}
-    res: dict[tuple, list[float]] = {}
+    res: dict[tuple, list[dict]] = {}
     for rnd in range(args.rounds):
         for ranks in (int(r) for r in args.ranks.split(",")):
             for name, exe in drivers.items():
                 for b in run(exe, ranks, args):
                     if b["kind"] == "lbm":
                         key = (b["case"], b["variant"], ranks, name, b.get("precision", "double"))
-                        res.setdefault(key, []).append(b["mlups"])
+                        res.setdefault(key, []).append(b)
                 print(f"round {rnd + 1}/{args.rounds}: {name}, {ranks} rank(s) done", file=sys.stderr, flush=True)
-    print(f"{'case':<18} {'variant':<13} {'ranks':>5} {'build':<7} {'prec':<7} {'MLUPS':>8}  (median of {args.rounds} rounds)")
+    print(f"{'case':<18} {'variant':<13} {'ranks':>5} {'build':<7} {'prec':<7} {'MLUPS':>8}  (median of {args.rounds} rounds)"
+          "  | ms per step, fastest round: step kernel walls halo")
     for k in sorted(res):
-        print(f"{k[0]:<18} {k[1]:<13} {k[2]:>5} {k[3]:<7} {k[4]:<7} {statistics.median(res[k]):>8.2f}")
+        rows = res[k]
+        # ms per step of a round by phase (the driver's shares of its median repeat); on a noisy host the
+        # fastest round is the least disturbed one
+        best = min(rows, key=lambda b: b["nodes"] / b["mlups"])
+        step = best["nodes"] / best["mlups"] / 1e3
+        phases = " ".join(f"{step * best.get(f'{ph}_share', float('nan')):6.2f}" for ph in ("kernel", "walls", "halo"))
+        print(f"{k[0]:<18} {k[1]:<13} {k[2]:>5} {k[3]:<7} {k[4]:<7} {statistics.median(b['mlups'] for b in rows):>8.2f}"
+              f"  | {step:6.2f} {phases}")
     return 0
 
 

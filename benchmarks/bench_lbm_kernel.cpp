@@ -4,7 +4,7 @@
 // bandwidth measurements giving the bandwidth-limit MLUPS. A measurement, not
 // a test: prints figures.
 //
-//   mpirun -np R bench_lbm_kernel [--cases periodic,flume,flume_deck,blocked,stream] [--repeats 5]
+//   mpirun -np R bench_lbm_kernel [--cases periodic,flume,flume_deck,flume_parts,blocked,stream] [--repeats 5]
 //                                 [--seconds 0.6] [--size 128]
 //                                 [--variants trt,trt_les,bgk,trt_les_bulk]
 //                                 [--precision double,single]
@@ -17,6 +17,9 @@
 //   flume_deck: 240 x 21 x 300, the paper flume decks' lattice (periodic x,
 //             Navier-slip y walls b = 0.5 on the 240 x 300 faces, no-slip
 //             bottom, free-slip top, body force along x).
+//   flume_parts: the flume_deck lattice all periodic without force, all
+//             periodic with the force, and with no-slip instead of Navier
+//             side walls (what each of the deck's terms costs).
 //   blocked:  the periodic box with its lower 90 % of z layers non-fluid
 //             (kWall; the kernel skips them): MLUPS of the fluid nodes.
 //   Variants (each on its own FluidSolver, all interleaved, see run_lbm):
@@ -434,7 +437,7 @@ int main(int argc, char **argv) {
     else {
       if (g_rank == 0)
         std::fprintf(stderr,
-                     "usage: bench_lbm_kernel [--cases periodic,flume,flume_deck,blocked,stream] "
+                     "usage: bench_lbm_kernel [--cases periodic,flume,flume_deck,flume_parts,blocked,stream] "
                      "[--variants trt,trt_les,bgk,bgk_les,trt_bulk,trt_les_bulk] [--precision double,single] "
                      "[--repeats R] [--seconds S] [--size N]\n");
       MPI_Finalize();
@@ -466,6 +469,19 @@ int main(int argc, char **argv) {
   // 0.0105 x 0.15 m at dx 0.5 mm, slip length 0.25 mm = 0.5 dx): the Navier
   // side walls are the 240 x 300 faces
   if (has(cases, "flume_deck")) specs.push_back(flume("flume240x21x300", 240, 21, 300, 0.5));
+  // flume_parts: the flume deck's lattice with its terms taken away one by
+  // one, to say what each costs: all periodic without force (lbmpy's set-up),
+  // periodic with the force, the deck with no-slip side walls (no Navier
+  // fit, so no capture in the sweep)
+  if (has(cases, "flume_parts")) {
+    CaseSpec p0{"flume240x21x300_periodic", {240, 21, 300}, {true, true, true}, {}, {0, 0, 0}};
+    CaseSpec p1{"flume240x21x300_periodic_force", {240, 21, 300}, {true, true, true}, {}, {1e-6, 0, 0}};
+    CaseSpec p2 = flume("flume240x21x300_noslip_y", 240, 21, 300, 0.5);
+    p2.faces.face[2].type = p2.faces.face[3].type = FaceType::kNoSlip;
+    specs.push_back(p0);
+    specs.push_back(p1);
+    specs.push_back(p2);
+  }
   // The step FluidSolver runs for the pure fluid (5-population halo where it
   // suffices, lbm_halo.h); each variant in every precision of --precision.
   const std::vector<Variant> all_variants = {

@@ -101,21 +101,6 @@ inline std::size_t navier_second_cell(const Lattice &lat, int h, const int x[3])
 
 inline bool has_wall_velocity(FaceType t) { return t == FaceType::kMoving || t == FaceType::kNavierSlip; }
 
-// Ladd (1994) moving-wall term of link i: 2 w_i rho (c_i . u_w) / cs^2.
-inline double ladd_term(int i, double rho, const double uw[3]) {
-  const double cuw = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
-  return 2.0 * kWeight[i] * rho * cuw / kCs2;
-}
-
-// Whether the m node types at t are all `type`: an OR reduction without an
-// early exit, which vectorises (the early-exit loop ran byte by byte and took
-// a fifth of the flume faces' time).
-inline bool all_of_type(const std::uint8_t *__restrict t, int m, std::uint8_t type) {
-  unsigned acc = 0;
-  for (int x = 0; x < m; ++x) acc |= static_cast<unsigned>(t[x] ^ type);
-  return acc == 0;
-}
-
 // Interior of a wall face (nodes whose links cross face f only), row-wise on
 // the typed array: bounce-back (kNoSlip), specular reflection (kFreeSlip:
 // f_i(x) = f*_j(x_s), x_s = x - c_i with the normal component reset; bounce-
@@ -165,13 +150,39 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
       }
     }
   };
+  // rows whose interior the kernel has written (WallCapture::fuse_interior):
+  // only their two ends are left, so only those are prefetched
+  const bool bounce_rows = ft == FaceType::kMoving || ft == FaceType::kNavierSlip;
+  auto row_fused = [&](int y, int z) {
+    if (!bounce_rows || !capture || !capture->fuse_interior) return false;
+    const int row = d == 1 ? z : y, rows = d == 1 ? lat.nz() : lat.ny();
+    return row >= 1 && row <= rows - 2 && capture->row_valid(row);
+  };
+  auto prefetch_ends = [&](std::ptrdiff_t cn) {
+    for (int k = 0; k < ndirs; ++k)
+      for (const int xe : {0, lat.nx() - 1}) {
+        if (xe < lo[0] || xe > hi[0]) continue;
+        prefetch_write(A + (pull[k] + cn + (xe - lo[0])));
+        prefetch_read(A + (bb[k] + cn + (xe - lo[0])));
+      }
+  };
+  // a fused row's ends are a few misses of work: theirs are fetched
+  // kEndsAhead rows ahead (the rows of a y face are z planes apart, those of
+  // a z face y rows apart), a whole row's lines one row ahead
+  constexpr int kEndsAhead = 4;
+  auto prefetch_next = [&](int y, int z) {
+    if (!row_fused(y, z)) prefetch_row(static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z)));
+    const int ya = d == 2 ? y + kEndsAhead - 1 : y, za = d == 1 ? z + kEndsAhead - 1 : z;
+    if (d > 0 && ya <= hi[1] && za <= hi[2] && row_fused(ya, za))
+      prefetch_ends(static_cast<std::ptrdiff_t>(lat.cell(lo[0], ya, za)));
+  };
   for (int z = lo[2]; z <= hi[2]; ++z)
     for (int y = lo[1]; y <= hi[1]; ++y) {
       const std::ptrdiff_t c0 = static_cast<std::ptrdiff_t>(lat.cell(lo[0], y, z));
       if (y < hi[1])
-        prefetch_row(static_cast<std::ptrdiff_t>(lat.cell(lo[0], y + 1, z)));
+        prefetch_next(y + 1, z);
       else if (z < hi[2])
-        prefetch_row(static_cast<std::ptrdiff_t>(lat.cell(lo[0], lo[1], z + 1)));
+        prefetch_next(lo[1], z + 1);
       // restrict: the rows of different directions never overlap, and
       // without it every store could alias the node types (char aliasing)
       const std::uint8_t *__restrict t = type + c0;
@@ -206,6 +217,7 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
           const bool all_fluid = all_of_type(t + x0, m, kFluid);
           const double *rho1 = r1;
           const double *uwr[3] = {uw[0], uw[1], uw[2]};
+          const bool fused = row_fused(y, z);
           if (capture && capture->row_valid(d == 1 ? z : y)) {
             // the kernel's capture of the last sweep (lbm_lattice.h, WallCapture):
             // the values below, without re-reading the two layers
@@ -262,27 +274,18 @@ void face_interior(Lattice &lat, T *A, const FaceBoundary &fb, int f, int layer,
               for (int e = 0; e < 3; ++e) uw[e][x] = v[e];
             }
           }
-          const double *__restrict rr = rho1;
-          const double *__restrict ua = uwr[0];
-          const double *__restrict ub = uwr[1];
-          const double *__restrict uc = uwr[2];
-          for (int k = 0; k < ndirs; ++k) {
-            const int i = dirs[k];
-            T *__restrict to = A + (pull[k] + cb);
-            const T *__restrict from = A + (bb[k] + cb);
-            const std::uint8_t *__restrict tt = t + x0;
-            if (all_fluid) {  // no node to skip: one vectorised loop
-              for (int x = 0; x < m; ++x) {
-                const double u[3] = {ua[x], ub[x], uc[x]};
-                to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
-              }
-              continue;
-            }
-            for (int x = 0; x < m; ++x) {
-              if (tt[x] != kFluid) continue;
-              const double u[3] = {ua[x], ub[x], uc[x]};
-              to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
-            }
+          if (!fused) {
+            ladd_bounce_row(A, dirs, ndirs, pull, bb, cb, m, t + x0, all_fluid, rho1, uwr[0], uwr[1], uwr[2]);
+            continue;
+          }
+          // the kernel wrote the links of nodes 1..nx-2 (fused walls): the
+          // row's ends only
+          const int ends[2] = {0, lat.nx() - 1};
+          for (int e = 0; e < (ends[1] > 0 ? 2 : 1); ++e) {
+            const int x = ends[e] - (lo[0] + x0);
+            if (x < 0 || x >= m) continue;
+            ladd_bounce_row(A, dirs, ndirs, pull, bb, cb + x, 1, t + x0 + x, t[x0 + x] == kFluid, rho1 + x,
+                            uwr[0] + x, uwr[1] + x, uwr[2] + x);
           }
         }
       }
@@ -309,7 +312,10 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
     // a capture holds the rule's parameters of its set-up: they must be the face's
     if (captures[f] && (captures[f]->navier != (faces.face[f].type == FaceType::kNavierSlip) ||
                         (captures[f]->navier && (captures[f]->slip_length != faces.face[f].slip_length ||
-                                                 captures[f]->magic != faces.face[f].bounce_back_magic))))
+                                                 captures[f]->magic != faces.face[f].bounce_back_magic)) ||
+                        (!captures[f]->navier && !std::equal(faces.face[f].wall_velocity,
+                                                             faces.face[f].wall_velocity + 3,
+                                                             captures[f]->wall_velocity))))
       captures[f] = nullptr;
   }
   // Precomputed mirror directions for every (direction, crossed-dimension mask).

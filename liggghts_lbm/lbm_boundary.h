@@ -3,6 +3,9 @@
 // the outermost node layer and the ghost layer (see lbm_lattice.h).
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
+
 #include "lbm_lattice.h"
 
 namespace lbm {
@@ -92,6 +95,57 @@ inline double navier_slip_velocity(double u1, double u2, double slip_length, dou
 // fit): u_w = 2 b u1 / (1 + 2 b).
 inline double navier_slip_velocity_linear(double u1, double slip_length) {
   return 2.0 * slip_length * u1 / (1.0 + 2.0 * slip_length);
+}
+
+// Ladd (1994) moving-wall term of link i: 2 w_i rho (c_i . u_w) / cs^2.
+inline double ladd_term(int i, double rho, const double uw[3]) {
+  const double cuw = kCx[i] * uw[0] + kCy[i] * uw[1] + kCz[i] * uw[2];
+  return 2.0 * kWeight[i] * rho * cuw / kCs2;
+}
+
+// Whether the m node types at t are all `type`: an OR reduction without an
+// early exit, which vectorises (the early-exit loop ran byte by byte and took
+// a fifth of the flume faces' time).
+inline bool all_of_type(const std::uint8_t *__restrict t, int m, std::uint8_t type) {
+  unsigned acc = 0;
+  for (int x = 0; x < m; ++x) acc |= static_cast<unsigned>(t[x] ^ type);
+  return acc == 0;
+}
+
+// The rule of moving and Navier-slip faces on m consecutive face nodes from
+// cell cb: bounce-back plus the Ladd term, f_i(x) = f*_opp(i)(x) + ladd_term,
+// into the pull slot of every inward direction dirs[k] of the face's fluid
+// nodes (t: their node types; all_fluid: all of them fluid). pull[k], bb[k]:
+// offsets from a node's cell of that pull slot and of the post slot of
+// opp(dirs[k]); rho, (ux, uy, uz): density and wall velocity per node. The
+// walls (face_interior) and the kernel's fused walls (WallCapture) both run
+// it. Equal weights of i and opp(i): the stored shift cancels.
+template <class T>
+inline void ladd_bounce_row(T *A, const int *dirs, int ndirs, const std::ptrdiff_t *pull, const std::ptrdiff_t *bb,
+                            std::ptrdiff_t cb, int m, const std::uint8_t *t, bool all_fluid, const double *rho,
+                            const double *ux, const double *uy, const double *uz) {
+  const double *__restrict rr = rho;
+  const double *__restrict ua = ux;
+  const double *__restrict ub = uy;
+  const double *__restrict uc = uz;
+  const std::uint8_t *__restrict tt = t;
+  for (int k = 0; k < ndirs; ++k) {
+    const int i = dirs[k];
+    T *__restrict to = A + (pull[k] + cb);
+    const T *__restrict from = A + (bb[k] + cb);
+    if (all_fluid) {  // no node to skip: one vectorised loop
+      for (int x = 0; x < m; ++x) {
+        const double u[3] = {ua[x], ub[x], uc[x]};
+        to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
+      }
+      continue;
+    }
+    for (int x = 0; x < m; ++x) {
+      if (tt[x] != kFluid) continue;
+      const double u[3] = {ua[x], ub[x], uc[x]};
+      to[x] = static_cast<T>(static_cast<double>(from[x]) + (0.0 + ladd_term(i, rr[x], u)));
+    }
+  }
 }
 
 }  // namespace lbm

@@ -502,9 +502,16 @@ long long find_nonfinite(const Lattice &lat) {
 // (lbm_lattice.h, WallCapture): a face's first layer (and, for Navier slip,
 // its second) is read back from the post slots just written, while those
 // rows are in cache; post[i] + cell is node (0, y, z)'s post slot of i after
-// the sweep. Same moments (row_velocity) and Navier rule as the walls.
+// the sweep. Same moments (row_velocity) and Navier rule as the walls. With
+// fuse_interior the face row's links of nodes 1..nx-2 follow (rows 1..n_b-2):
+// the walls' rule (ladd_bounce_row) on the values just captured, written into
+// the pull slots of the phase after this sweep, pull(i) = post(i) - offset(i)
+// and the bounce-back source post(opp(i)) (lbm_lattice.h). Their slots lie in
+// the wall's ghost row (after an even sweep) or in the face nodes' own cells
+// (after an odd one) away from the block's x and b ends, which are the only
+// cells the halo passes write there, so the halo cannot overwrite them.
 template <class T>
-void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, int z, const double *force,
+void capture_walls(Lattice &lat, T *A, const std::ptrdiff_t *post, int y, int z, const double *force,
                    std::vector<double> &scratch) {
   const int nx = lat.nx();
   for (WallCapture &c : lat.wall_captures()) {
@@ -522,7 +529,43 @@ void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, 
     };
     double *rho = c.rho.data() + k0;
     row_velocity(A, post, base(l1), nx, force, rho, ux, uy, uz);
-    if (!c.navier) continue;
+    // the fused walls of this face row (see above), after the wall velocity
+    const int b_row = d == 1 ? z : y, n_b = d == 1 ? lat.nz() : lat.ny();
+    auto fused_walls = [&](const double *uwx, const double *uwt) {
+      if (!c.fuse_interior || b_row < 1 || b_row > n_b - 2 || nx < 3) return;
+      const int inward = hi ? -1 : 1;
+      int dirs[kQ], ndirs = 0;
+      std::ptrdiff_t pull[kQ], bb[kQ];
+      for (int i = 1; i < kQ; ++i) {
+        if ((d == 1 ? kCy[i] : kCz[i]) != inward) continue;
+        pull[ndirs] = post[i] - lat.neighbour_offset(i);
+        bb[ndirs] = post[kOpposite[i]];
+        dirs[ndirs++] = i;
+      }
+      const std::ptrdiff_t cb = base(l1) + 1;
+      const int m = nx - 2;
+      const std::uint8_t *t1 = lat.node_type() + cb;
+      // the normal component of the wall velocity is 0 (Navier) or the given one (moving)
+      double *zero = ux;  // the row's velocities are no longer needed
+      const double *u[3];
+      if (c.navier) {
+        for (int x = 0; x < m; ++x) zero[x] = 0.0;
+        u[0] = uwx + 1;
+        u[d] = zero;
+        u[d == 1 ? 2 : 1] = uwt + 1;
+      } else {
+        double *w[3] = {ux, uy, uz};
+        for (int e = 0; e < 3; ++e) {
+          for (int x = 0; x < m; ++x) w[e][x] = c.wall_velocity[e];
+          u[e] = w[e];
+        }
+      }
+      ladd_bounce_row(A, dirs, ndirs, pull, bb, cb, m, t1, all_of_type(t1, m, kFluid), rho + 1, u[0], u[1], u[2]);
+    };
+    if (!c.navier) {
+      fused_walls(nullptr, nullptr);
+      continue;
+    }
     row_velocity(A, post, base(l2), nx, force, r2, vx, vy, vz);
     const double *u1t = d == 1 ? uz : uy, *u2t = d == 1 ? vz : vy;
     double *__restrict wx = c.uw_x.data() + k0;
@@ -537,6 +580,7 @@ void capture_walls(Lattice &lat, const T *A, const std::ptrdiff_t *post, int y, 
     for (int x = 0; x < nx; ++x)
       wt[x] = t2[x] == kFluid ? navier_slip_velocity(u1t[x], u2t[x], b, magic)
                               : navier_slip_velocity_linear(u1t[x], b);
+    fused_walls(wx, wt);
   }
 }
 

@@ -86,6 +86,13 @@ struct WallCapture {
   std::vector<double> rho;     // density of layer 1
   std::vector<double> uw_x;    // Navier: wall velocity along x
   std::vector<double> uw_t;    // Navier: wall velocity along the other tangential axis
+  double wall_velocity[3] = {0.0, 0.0, 0.0};  // moving wall: its velocity (FaceBoundary)
+  // Fused walls: the kernel also writes, right after the capture, the face's
+  // links (the walls' rule, ladd_bounce_row in lbm_boundary.h) of the nodes
+  // x = 1..nx-2 of rows b = 1..n_b-2, whose slots no halo pass touches; the
+  // walls then do only the ends of a valid row (and every stale row). Saves
+  // the walls' second pass over those rows (docs/performance.md).
+  bool fuse_interior = true;
   // per row b: 1 when a node of its layers changed since the sweep (the walls
   // then compute that row themselves); the sweep clears them
   std::vector<unsigned char> row_stale;

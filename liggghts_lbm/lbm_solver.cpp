@@ -64,6 +64,7 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
     c.navier = navier;
     c.slip_length = fb.slip_length;
     c.magic = fb.bounce_back_magic;
+    for (int e = 0; e < 3; ++e) c.wall_velocity[e] = fb.wall_velocity[e];
     lattice_.add_wall_capture(c);
   }
   set_body_acceleration_si(params_.body_acceleration_si);

@@ -389,11 +389,17 @@ struct FluidCase {
   CollisionParams params;
   HaloMode parallel_halo = HaloMode::kAll;  // halo mode of the parallel runs (serial: kAll)
   Precision precision = Precision::kDouble;
+  // the parallel runs register the kernel's wall captures of the Navier-slip
+  // and moving y / z faces as FluidSolver does (with the fused walls,
+  // WallCapture::fuse_interior); the serial run never does (the walls' own reads)
+  bool parallel_captures = false;
+  bool z_navier_moving = false;  // Navier-slip bottom and a moving lid instead of no-slip / free-slip
 };
 
 // Random perturbation of rest state (function of the global index only) plus
 // a Taylor-Green-like shear; then `steps` steps of halo + walls + kernel.
-void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, int steps, HaloMode mode) {
+void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, int steps, HaloMode mode,
+               bool captures = false) {
   const double pi = 3.14159265358979323846;
   for (int z = 0; z < lat.nz(); ++z)
     for (int y = 0; y < lat.ny(); ++y)
@@ -417,6 +423,26 @@ void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, i
     faces.face[2].slip_length = 0.7;
     faces.face[3].type = FaceType::kNavierSlip;
     faces.face[3].slip_length = 1.3;
+  }
+  if (fc.z_navier_moving && !fc.periodic[2]) {
+    faces.face[4].type = FaceType::kNavierSlip;
+    faces.face[4].slip_length = 0.9;
+    faces.face[5].type = FaceType::kMoving;
+    faces.face[5].wall_velocity[0] = 0.02;
+    faces.face[5].wall_velocity[1] = 0.01;
+  }
+  for (int f = 2; f < 6 && captures && fc.walls; ++f) {
+    const FaceBoundary &fb = faces.face[f];
+    const bool navier = fb.type == FaceType::kNavierSlip;
+    if (!b.is_global_face[f] || !(navier || fb.type == FaceType::kMoving)) continue;
+    if (b.local_nodes[f / 2] < (navier ? 2 : 1)) continue;
+    WallCapture c;
+    c.face = f;
+    c.navier = navier;
+    c.slip_length = fb.slip_length;
+    c.magic = fb.bounce_back_magic;
+    for (int e = 0; e < 3; ++e) c.wall_velocity[e] = fb.wall_velocity[e];
+    lat.add_wall_capture(c);
   }
   mark_wall_ghosts(lat, faces, b.is_global_face);
   halo.exchange_node_types(lat);
@@ -475,7 +501,7 @@ void compare_with_serial(const FluidCase &fc, int steps) {
     SCOPED_TRACE(grid_name(g));
     const BlockDecomposition b = decompose_uniform(fc.N, g.data(), fc.periodic, MPI_COMM_WORLD);
     Lattice lat(b.local_nodes[0], b.local_nodes[1], b.local_nodes[2], b.offset, 1.0, fc.precision);
-    run_fluid(lat, b, fc, steps, fc.parallel_halo);
+    run_fluid(lat, b, fc, steps, fc.parallel_halo, fc.parallel_captures);
     const std::vector<double> par = gather(lat, b);
     long long diff = 0;
     if (b.rank == 0) {
@@ -552,6 +578,38 @@ TEST(HaloFluid, FlumeWallsInwardHaloBitwiseEqualsSerial) {
   fc.params.force[0] = 2e-6;
   fc.parallel_halo = HaloMode::kInward;
   compare_with_serial(fc, 200);
+}
+
+TEST(HaloFluid, FlumeWallsFusedIntoTheKernelBitwiseEqualSerialWalls) {
+  // The kernel's wall captures and fused walls (WallCapture: the face rows'
+  // links written by the sweep, away from the block ends the halo writes) on
+  // every processor grid against the serial run's plain walls: Navier y
+  // walls, with the full halo also a Navier bottom and a moving lid (the
+  // 5-population halo cannot serve a Navier fit on a block one node thick
+  // along z, which FluidSolver then avoids); double after an even number of
+  // steps, single after an odd one.
+  struct Run {
+    Precision prec;
+    HaloMode mode;
+    bool z_faces;
+    int steps;
+  };
+  for (const Run &r : {Run{Precision::kDouble, HaloMode::kAll, true, 120},
+                       Run{Precision::kSingle, HaloMode::kAll, true, 121},
+                       Run{Precision::kSingle, HaloMode::kInward, false, 121}}) {
+    SCOPED_TRACE(std::string(r.prec == Precision::kSingle ? "single" : "double") +
+                 (r.mode == HaloMode::kAll ? " kAll" : " kInward"));
+    FluidCase fc{{12, 8, 6}, {true, false, false}, true, {}};
+    fc.params.tau = 0.55;
+    fc.params.force[0] = 2e-6;
+    fc.params.force[2] = -1e-6;
+    fc.params.smagorinsky_cs = 0.1;
+    fc.precision = r.prec;
+    fc.parallel_halo = r.mode;
+    fc.parallel_captures = true;
+    fc.z_navier_moving = r.z_faces;
+    compare_with_serial(fc, r.steps);
+  }
 }
 
 TEST(HaloFluid, PeriodicBoxInwardHaloBitwiseEqualsSerial) {

@@ -315,7 +315,10 @@ TEST(LbmFreeSlip, HalfChannelIsHalfPoiseuille) {
 // wall velocity of the first layers of the Navier-slip and moving y and z
 // faces, taken during the sweep) give the walls' own values bit for bit:
 // two solvers from one state, the second one's captures invalidated before
-// every step (its walls then re-read the two layers), stay bitwise equal.
+// every step (its walls then re-read the two layers and rewrite every link),
+// stay bitwise equal. The first one's walls take the face rows' interior
+// links the kernel wrote (fused walls, WallCapture::fuse_interior) and do
+// only the rows' ends, so this also checks the fused links.
 // Navier faces with different slip lengths and magic parameters, a moving
 // lid, a general body force, LES and bulk viscosity, a non-uniform start and
 // non-fluid cells in the wall layers (rows that fall back to the walls' reads).

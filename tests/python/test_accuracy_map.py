@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lbmdem.accuracy import claim, pareto, planner, sweep
@@ -339,6 +340,56 @@ def test_claim_says_so_when_no_admissible_sk_reaches_the_fine_grid(monkeypatch, 
     assert v["sk_calibrated"] == 0.0 and not v["meets_claim"]
     assert v["max_abs_test_error"] == pytest.approx(0.06)
     assert len(calls) == 4 * len(ladder) + 4  # the ladder on every grain and the fine runs, nothing more
+
+
+def test_claim_averages_each_grain_over_its_releases(monkeypatch, tmp_path: Path) -> None:
+    """releases=3: each grain settles from release seeds 1, 2, 3 on every grid (u = u_ref (1 + a (seed - 2)),
+    a 4 % spread on dx0 and 2 % on the fine grid, so the means are the seed-2 values); the coarse grid is 5 %
+    fast at every Sk 0 release. The test errors are the means' ratio (+5 %) with the standard error of the
+    two means in quadrature; stored one-release runs count as release 1 and are reused."""
+    calls: list[tuple[str, int, bool]] = []
+
+    def fake_run(scene, s, workdir, exe, ranks=1, timeout=0.0):
+        dx = scene.diameter / s.d_dx
+        fine = dx < claim.DX0 * 0.99
+        calls.append((scene.grain, scene.seed, fine))
+        a = 0.02 if fine else 0.04
+        u = 0.25 * (1.0 if fine else 1.05 + 0.1 * s.shrink) * (1.0 + a * (scene.seed - 2))
+        return {"stable": True, "observables": {"u_terminal": u}, "settings": s.as_dict(),
+                "cost": {"core_s": 16.0 if fine else 1.0}, "stop_reason": None}
+
+    monkeypatch.setattr(sweep, "run_one", fake_run)
+    ladder = (0.0, 0.7)
+    store = tmp_path / "claim.json"
+    kw = dict(n_cal=1, n_test=1, sk_ladder=ladder, progress=lambda line: None)
+    v1 = claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, store, **kw)
+    assert v1["releases"] == 1 and np.isnan(v1["test_error_stderr"][v1["test_grains"][0]])
+    n1 = len(calls)
+    assert n1 == 2 * len(ladder) + 2 and all(seed == 1 for _, seed, _ in calls)
+    v = claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, store, releases=3, **kw)
+    new = calls[n1:]
+    assert len(new) == 2 * (2 * len(ladder) + 2) and {seed for _, seed, _ in new} == {2, 3}
+    g = v["test_grains"][0]
+    assert v["test_errors"][g] == pytest.approx(0.05, abs=1e-12)
+    # standard errors of the means: 0.25 * a * 1 / sqrt(3) each (deviations -a, 0, +a: sample std = a)
+    rel_c, rel_f = 0.04 / np.sqrt(3), 0.02 / np.sqrt(3)
+    assert v["test_error_stderr"][g] == pytest.approx(1.05 * np.hypot(rel_c, rel_f), rel=1e-9)
+    assert v["release_spread_fine"][g] == pytest.approx(0.02, rel=1e-9)
+    assert v["release_spread_coarse"][f"{g} Sk 0"] == pytest.approx(0.04, rel=1e-9)
+    assert v["u_fine"][g] == pytest.approx([0.245, 0.25, 0.255])
+    stored = json.loads(store.read_text())["runs"]
+    assert sorted(r.get("release", 1) for r in stored).count(3) == 2 * len(ladder) + 2
+    # more releases on dx0 only: seeds 4 and 5 run there (ladder and grains), the fine grid keeps its 3
+    n3 = len(calls)
+    v5 = claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, store, releases=5,
+                         releases_fine=3, **kw)
+    assert {(seed, fine) for _, seed, fine in calls[n3:]} == {(4, False), (5, False)}
+    assert len(calls) - n3 == 2 * 2 * len(ladder)
+    assert v5["releases"] == 5 and v5["releases_fine"] == 3 and len(v5["u_coarse_sk0"][g]) == 5
+    # seeds 1..5 on dx0 have mean 1 + 0.04 (3 - 2) = 1.04 times the seed-2 value
+    assert v5["test_errors"][g] == pytest.approx(1.05 * 1.04 - 1.0, abs=1e-12)
+    with pytest.raises(ValueError, match="releases"):
+        claim.run_claim(REPO / "multisphere_templates", Path("/bin/true"), tmp_path, store, releases=0, **kw)
 
 
 def test_experiment_decks_take_their_knobs_from_the_map(quick_map, tmp_path: Path) -> None:

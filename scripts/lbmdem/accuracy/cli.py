@@ -4,7 +4,7 @@
   lbmdem accuracy plot  [--store FILE] [--figures DIR]
   lbmdem accuracy table [--store FILE]
   lbmdem accuracy stability [--quick] [--store FILE]
-  lbmdem accuracy claim [--quick] [--refine 2] [--n-cal 3 --n-test 3]
+  lbmdem accuracy claim [--quick] [--refine 2] [--n-cal 3 --n-test 3] [--releases 1 [--releases-fine N]]
   lbmdem accuracy walls [--d-dx 6]
   lbmdem plan --scene settling|flume --target-error E [--budget-core-hours H] [--box LX LY LZ --sim-time T]
 """
@@ -145,7 +145,8 @@ def cmd_claim(args: argparse.Namespace) -> int:
 
     base = Settings(mach=0.1, cs=0.1, bulk_tau=1.0, precision=args.precision)
     v = claim.run_claim(Path(args.library), _exe(args), Path(args.workdir), Path(args.store),
-                        ranks_fine=args.ranks_fine, timeout=args.timeout, jobs=args.jobs, base=base, **kw)
+                        ranks_fine=args.ranks_fine, timeout=args.timeout, jobs=args.jobs, base=base,
+                        releases=args.releases, releases_fine=args.releases_fine, **kw)
     if v["sk_in_ladder"]:
         print(f"Sk calibrated on {', '.join(v['calibration_grains'])}: {v['sk_calibrated']:.3f} "
               f"+/- {v['sk_stderr']:.3f}")
@@ -153,7 +154,10 @@ def cmd_claim(args: argparse.Namespace) -> int:
         print(f"no Sk of the ladder {v['sk_ladder']} brings {', '.join(v['calibration_grains'])} to the fine grid: "
               f"it would need Sk = {v['sk_needed']:.3f} (fix lbm/couple: Sk >= 0); tested at Sk {v['sk_calibrated']:g}")
     for g, e in v["test_errors"].items():
-        print(f"  test grain {g}: dx0 at Sk {v['sk_calibrated']:.3f} vs dx0/{v['refine']:g}: {100 * e:+.2f} %")
+        se = v["test_error_stderr"][g]
+        print(f"  test grain {g}: dx0 at Sk {v['sk_calibrated']:.3f} vs dx0/{v['refine']:g}: {100 * e:+.2f} %"
+              + ("" if se != se else f" +/- {100 * se:.2f} % (releases: {v['releases']} on dx0, "
+                                      f"{v['releases_fine']} on the fine grid)"))
     print(f"cost: {v['core_s_fine']:.0f} core-s (fine) vs {v['core_s_coarse']:.0f} (dx0), ratio {v['cost_ratio']:.1f}; "
           f"claim (<= 3 % at >= 16x) {'met' if v['meets_claim'] else 'NOT met'}")
     return 0
@@ -297,6 +301,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="population precision of every run (single: about 1.5x cheaper, settling equal to double "
                         "to 1e-4 in the map)")
     c.add_argument("--jobs", type=int, default=1, help="coarse runs at a time")
+    c.add_argument("--releases", type=int, default=1,
+                   help="releases per grain, grid and Sk (random orientations: insertion seeds 1..N); each grain's "
+                        "velocity is their mean (stored one-release runs are release 1)")
+    c.add_argument("--releases-fine", type=int, default=None,
+                   help="releases per grain on the fine grid (default: --releases; the fine runs cost 16-80x more)")
     c.add_argument("--store", default=str(REPO / "docs" / "results" / "sk_claim.json"))
     c.set_defaults(func=cmd_claim)
 

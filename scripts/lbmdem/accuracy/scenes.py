@@ -278,11 +278,14 @@ class GrainSettling(Scene):
 
     window_from_s: float | None = None  # None: the last 30 % of the record
 
-    def __init__(self, library: Path, grain: str | None = None, name: str = "grain", long: bool = False) -> None:
+    def __init__(self, library: Path, grain: str | None = None, name: str = "grain", long: bool = False,
+                 seed: int = 1) -> None:
         """long: a 140 mm tall box and 0.5 s, the velocity averaged from 0.15 s on (two periods of the grain's
-        wobble, ~0.18 s, which the 0.25 s run cannot average)."""
+        wobble, ~0.18 s, which the 0.25 s run cannot average). seed: the release (decks.settling_deck's seed:
+        the grain's random orientation and its place in the 1 d_o release box); 1 is every map run's."""
         self.name = name
         self.library = library
+        self.seed = seed
         if grain is not None:
             self.grain = grain
         if long:
@@ -320,7 +323,7 @@ class GrainSettling(Scene):
                              precision=s.precision, geometry_tolerance=s.geometry_tolerance, collision=s.collision,
                              magic=s.magic)
         d = decks.settling_deck(folder, e, fl, box=box, release_height=self.release_height, sim_time=self.time,
-                                dt=dem_dt, dump_every_s=2e-3)
+                                dt=dem_dt, dump_every_s=2e-3, seed=self.seed)
         dt = fl.dt_lbm(dem_dt)
         nodes = int(np.prod([round(L / dx) for L in box]))
         return SceneDeck(folder, d.input, self.time, dt, int(math.ceil(self.time / dt)), nodes,
