@@ -429,6 +429,22 @@ void apply_face_boundaries(Lattice &lattice, const BoxBoundaries &faces, const b
   }
 }
 
+void add_wall_captures(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6]) {
+  for (int f = 2; f < 6; ++f) {
+    const FaceBoundary &fb = faces.face[f];
+    const bool navier = fb.type == FaceType::kNavierSlip;
+    if (!is_global_face[f] || !(navier || fb.type == FaceType::kMoving)) continue;
+    if ((f / 2 == 1 ? lattice.ny() : lattice.nz()) < (navier ? 2 : 1)) continue;
+    WallCapture c;
+    c.face = f;
+    c.navier = navier;
+    c.slip_length = fb.slip_length;
+    c.magic = fb.bounce_back_magic;
+    for (int e = 0; e < 3; ++e) c.wall_velocity[e] = fb.wall_velocity[e];
+    lattice.add_wall_capture(c);
+  }
+}
+
 void add_face_forces(const Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6], int axis,
                      double *rows) {
   const int n[3] = {lattice.nx(), lattice.ny(), lattice.nz()};

@@ -66,6 +66,14 @@ void add_face_forces(const Lattice &lattice, const BoxBoundaries &faces, const b
 // ghost-post store.
 void copy_periodic_ghosts(Lattice &lattice, const bool periodic[3], bool ghost_posts = false);
 
+// Register the kernel's wall captures (lbm_lattice.h, WallCapture; with the
+// fused walls) of the Navier-slip and moving y and z faces of this block
+// that lie on the global box face (is_global_face[f]), where the block has
+// the layers they need along the normal (2 for Navier, 1 for moving). x
+// faces and thinner blocks keep the walls' own reads. Call once after the
+// boundaries are set up (FluidSolver does).
+void add_wall_captures(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6]);
+
 // Mark ghost cells behind wall faces as kWall (so particle coupling and output
 // can tell them apart); call once after setting up the boundaries.
 void mark_wall_ghosts(Lattice &lattice, const BoxBoundaries &faces, const bool is_global_face[6]);

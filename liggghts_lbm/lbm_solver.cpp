@@ -54,19 +54,7 @@ FluidSolver::FluidSolver(const BlockDecomposition &decomp, const SolverParams &p
   // Navier side walls the walls otherwise re-read 2 x 19 rows per face node
   // (docs/performance.md). x faces (their rows cross the face) and blocks
   // too thin along the normal keep the walls' own reads.
-  for (int f = 2; f < 6; ++f) {
-    const FaceBoundary &fb = params_.faces.face[f];
-    const bool navier = fb.type == FaceType::kNavierSlip;
-    if (!decomp_.is_global_face[f] || !(navier || fb.type == FaceType::kMoving)) continue;
-    if (decomp_.local_nodes[f / 2] < (navier ? 2 : 1)) continue;
-    WallCapture c;
-    c.face = f;
-    c.navier = navier;
-    c.slip_length = fb.slip_length;
-    c.magic = fb.bounce_back_magic;
-    for (int e = 0; e < 3; ++e) c.wall_velocity[e] = fb.wall_velocity[e];
-    lattice_.add_wall_capture(c);
-  }
+  add_wall_captures(lattice_, params_.faces, decomp_.is_global_face);
   set_body_acceleration_si(params_.body_acceleration_si);
   double u0[3];
   for (int d = 0; d < 3; ++d) u0[d] = params_.units.velocity_to_lattice(params_.init_velocity_si[d]);

@@ -390,8 +390,8 @@ struct FluidCase {
   HaloMode parallel_halo = HaloMode::kAll;  // halo mode of the parallel runs (serial: kAll)
   Precision precision = Precision::kDouble;
   // the parallel runs register the kernel's wall captures of the Navier-slip
-  // and moving y / z faces as FluidSolver does (with the fused walls,
-  // WallCapture::fuse_interior); the serial run never does (the walls' own reads)
+  // and moving y / z faces with FluidSolver's add_wall_captures (with the fused
+  // walls, WallCapture::fuse_interior); the serial run never does (the walls' own reads)
   bool parallel_captures = false;
   bool z_navier_moving = false;  // Navier-slip bottom and a moving lid instead of no-slip / free-slip
 };
@@ -431,19 +431,7 @@ void run_fluid(Lattice &lat, const BlockDecomposition &b, const FluidCase &fc, i
     faces.face[5].wall_velocity[0] = 0.02;
     faces.face[5].wall_velocity[1] = 0.01;
   }
-  for (int f = 2; f < 6 && captures && fc.walls; ++f) {
-    const FaceBoundary &fb = faces.face[f];
-    const bool navier = fb.type == FaceType::kNavierSlip;
-    if (!b.is_global_face[f] || !(navier || fb.type == FaceType::kMoving)) continue;
-    if (b.local_nodes[f / 2] < (navier ? 2 : 1)) continue;
-    WallCapture c;
-    c.face = f;
-    c.navier = navier;
-    c.slip_length = fb.slip_length;
-    c.magic = fb.bounce_back_magic;
-    for (int e = 0; e < 3; ++e) c.wall_velocity[e] = fb.wall_velocity[e];
-    lat.add_wall_capture(c);
-  }
+  if (captures && fc.walls) add_wall_captures(lat, faces, b.is_global_face);
   mark_wall_ghosts(lat, faces, b.is_global_face);
   halo.exchange_node_types(lat);
   for (int s = 0; s < steps; ++s) {
